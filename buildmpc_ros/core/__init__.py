@@ -1,0 +1,1 @@
+"""The ROS-free domain core: physics, solar, estimation, models, MPC and metrics."""

@@ -1,0 +1,1 @@
+"""Model identification: physics-informed ARMAX, random forest with linear leaves, ICNN."""

@@ -1,0 +1,1 @@
+"""The MPC problem and its solvers."""

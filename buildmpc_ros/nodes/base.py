@@ -1,0 +1,103 @@
+"""What every node shares: parameters as a nested dict, clean start-up and shutdown."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from rclpy.time import Time
+
+#: Data topics: reliable, so that lock-step simulation loses nothing.
+RELIABLE_QOS = QoSProfile(
+    depth=50,
+    history=QoSHistoryPolicy.KEEP_LAST,
+    reliability=QoSReliabilityPolicy.RELIABLE,
+    durability=QoSDurabilityPolicy.VOLATILE,
+)
+
+
+class ConfigError(ValueError):
+    """A parameter or configuration file is invalid; the message names the parameter."""
+
+
+class BuildmpcNode(Node):
+    """A node whose parameters all come from overrides or a params file.
+
+    Parameters are declared automatically from the overrides so that a building description of
+    any number of rooms can be given in one ROS 2 parameter YAML file; :meth:`parameters_dict`
+    returns them as a nested dict for the typed configs of the core.
+    """
+
+    def __init__(self, node_name: str, **kwargs: Any) -> None:
+        kwargs.setdefault("automatically_declare_parameters_from_overrides", True)
+        kwargs.setdefault("allow_undeclared_parameters", True)
+        super().__init__(node_name, **kwargs)
+
+    def parameters_dict(self, prefix: str = "") -> dict[str, Any]:
+        """All parameters (below ``prefix``) as a nested dict, dotted names split into levels."""
+        nested: dict[str, Any] = {}
+        for name, parameter in self._parameters.items():
+            if prefix and not name.startswith(prefix + "."):
+                continue
+            key = name[len(prefix) + 1 :] if prefix else name
+            if key == "use_sim_time" or key.startswith("qos_overrides."):
+                continue
+            level = nested
+            *parents, leaf = key.split(".")
+            for part in parents:
+                level = level.setdefault(part, {})
+            value = parameter.value
+            level[leaf] = list(value) if isinstance(value, (list, tuple)) else value
+        return nested
+
+    def param(self, name: str, default: Any) -> Any:
+        """The value of parameter ``name``, or ``default`` if it was not given."""
+        if self.has_parameter(name):
+            value = self.get_parameter(name).value
+            if value is not None:
+                return list(value) if isinstance(value, (list, tuple)) else value
+        return default
+
+    def now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+
+def stamp_to_s(stamp: Any) -> float:
+    """``builtin_interfaces/Time`` → seconds."""
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+def s_to_stamp(time_s: float) -> Any:
+    """Seconds → ``builtin_interfaces/Time`` (rounded to the nanosecond)."""
+    return Time(nanoseconds=int(round(time_s * 1e9))).to_msg()
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down; return the exit code.
+
+    A configuration error is reported in one line on stderr with exit code 2, no traceback.
+    """
+    try:
+        rclpy.init(args=args)
+    except Exception as error:  # invalid --ros-args: rcl says why
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    node = None
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except ConfigError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

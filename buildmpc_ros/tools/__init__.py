@@ -1,0 +1,1 @@
+"""Tools: the ``buildmpc`` command line, closed-loop runs, bag tools, training, studies."""
