@@ -2,9 +2,9 @@
 # meter and the valve states: Q_i = Q_total * m_i b_i / sum_j m_j b_j.
 
 std_msgs/Header header            # stamp: end of the control step
-builtin_interfaces/Time period_start
+builtin_interfaces/Time period_start  # start of the control step
 float64 period_s                  # length of the control step, s
-string[] room_names
+string[] room_names        # room identifiers; entry i of the arrays below belongs to room i
 float64[] energy_j                # energy delivered to the room over the step, J (signed)
 float64[] mean_power_w            # energy_j / period_s, W
 float64[] valve_duty              # realised valve open fraction over the step, 0..1

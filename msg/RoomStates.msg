@@ -9,7 +9,7 @@ uint8 QUALITY_MISSING = 4       # no reading ever received; temperature_c is NaN
 uint8 QUALITY_FROZEN = 5        # the reading has not changed for longer than the freeze limit
 
 std_msgs/Header header          # stamp: end of the averaging period (the control sample instant)
-string[] room_names
+string[] room_names        # room identifiers; entry i of the arrays below belongs to room i
 float64[] temperature_c         # mean room temperature over the period, degC
 float64[] last_temperature_c    # last valid raw reading in the period, degC
 uint8[] quality                 # QUALITY_* per room

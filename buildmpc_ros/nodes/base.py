@@ -21,6 +21,10 @@ RELIABLE_QOS = QoSProfile(
 )
 
 
+#: Parameters every rclpy node has; they are not part of a node's own configuration.
+_RCLPY_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
+
+
 class ConfigError(ValueError):
     """A parameter or configuration file is invalid; the message names the parameter."""
 
@@ -45,7 +49,7 @@ class BuildmpcNode(Node):
             if prefix and not name.startswith(prefix + "."):
                 continue
             key = name[len(prefix) + 1 :] if prefix else name
-            if key == "use_sim_time" or key.startswith("qos_overrides."):
+            if key in _RCLPY_PARAMETERS or key.startswith("qos_overrides."):
                 continue
             level = nested
             *parents, leaf = key.split(".")
