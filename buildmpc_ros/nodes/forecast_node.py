@@ -1,0 +1,81 @@
+"""forecast_node: the weather forecast over the control horizon at every control instant.
+
+Follows the node clock through ``/clock`` (sim time) or a timer (wall time) and, each time a
+control instant is reached, publishes ``/weather/forecast`` (``WeatherForecast``): the mean
+ambient temperature and global horizontal irradiance of each of the next ``horizon_steps``
+control steps, from the weather file (``forecast.weather_file``, default the packaged PVGIS
+typical year), with an optional seeded error model (``forecast.error.model``: none, gaussian,
+persistence).
+"""
+
+from __future__ import annotations
+
+import math
+
+from rosgraph_msgs.msg import Clock
+
+from buildmpc_ros.bags import topics
+from buildmpc_ros.core.config import LoopConfig
+from buildmpc_ros.core.forecast import ForecastErrorConfig, WeatherForecaster
+from buildmpc_ros.core.weather import default_weather, load_pvgis_tmy
+from buildmpc_ros.msg import WeatherForecast
+from buildmpc_ros.nodes.base import (
+    RELIABLE_QOS,
+    BuildmpcNode,
+    ConfigError,
+    run_node,
+    s_to_stamp,
+    stamp_to_s,
+)
+from buildmpc_ros.nodes.convert import header
+
+
+class ForecastNode(BuildmpcNode):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("forecast_node", **kwargs)
+        try:
+            params = self.parameters_dict()
+            self.config = LoopConfig.from_dict(params)
+            forecast = params.get("forecast", {})
+            weather_file = forecast.get("weather_file", "")
+            self.weather = load_pvgis_tmy(weather_file) if weather_file else default_weather()
+            error = ForecastErrorConfig(**forecast.get("error", {}))
+            self.forecaster = WeatherForecaster(
+                self.weather, self.config.horizon_steps, self.config.step_s, error
+            )
+        except (ValueError, TypeError, OSError) as error:
+            raise ConfigError(f"forecast: {error}") from None
+        self.error_model = error.model
+        self.publisher = self.create_publisher(
+            WeatherForecast, topics.WEATHER_FORECAST, RELIABLE_QOS
+        )
+        self._last_issued = -math.inf
+        if self.get_parameter("use_sim_time").value:
+            self.create_subscription(Clock, topics.CLOCK, self.on_clock, RELIABLE_QOS)
+        else:
+            self.create_timer(1.0, lambda: self.at(self.now_s()))
+
+    def on_clock(self, message: Clock) -> None:
+        self.at(stamp_to_s(message.clock))
+
+    def at(self, now_s: float) -> None:
+        instant = math.floor(now_s / self.config.step_s + 1e-9) * self.config.step_s
+        if instant <= self._last_issued:
+            return
+        self._last_issued = instant
+        ambient, ghi = self.forecaster.forecast(instant)
+        self.publisher.publish(
+            WeatherForecast(
+                header=header(instant),
+                start=s_to_stamp(instant),
+                step_s=self.config.step_s,
+                ambient_temperature_c=[float(v) for v in ambient],
+                global_horizontal_irradiance_w_m2=[float(v) for v in ghi],
+                source=self.weather.source,
+                error_model=self.error_model,
+            )
+        )
+
+
+def main(args=None) -> int:
+    return run_node(ForecastNode, args)

@@ -1,0 +1,176 @@
+"""plant_simulator: the simulated apartment in place of the hardware.
+
+Publishes, every raw step (1 min): ``/clock`` (sim mode), the raw room temperatures
+``/plant/rooms/<room>/temperature`` (``sensor_msgs/Temperature``, with sensor noise and
+quantisation), ``/plant/heat_meter`` (the unit's heat meter over the step), ``/plant/valves/state``
+(the valve states that held during the step) and ``/plant/weather`` (the site's weather
+station). Subscribes ``/valves/command``.
+
+Time (``plant.time_mode``): ``sim`` runs in lock step: after publishing step t the plant waits
+for the valve command stamped t, then advances; if none arrives within
+``plant.command_timeout_s`` of wall time, the command counts as lost and the valves hold their
+state. ``wall`` advances on a wall-time timer, ``plant.wall_rate`` sim seconds per second.
+The run ends after ``plant.duration_days`` (0: never).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Temperature
+
+from buildmpc_ros.bags import topics
+from buildmpc_ros.core.config import LoopConfig, parse_time
+from buildmpc_ros.core.plant import PlantStep, ThermalPlant
+from buildmpc_ros.core.weather import default_weather, load_pvgis_tmy
+from buildmpc_ros.msg import HeatMeter, ValveStates, WeatherObservation
+from buildmpc_ros.nodes.base import RELIABLE_QOS, BuildmpcNode, ConfigError, run_node, s_to_stamp
+from buildmpc_ros.nodes.convert import MessageError, header, valves_from_msg, valves_msg
+
+TIME_MODES = ("sim", "wall")
+
+
+class PlantSimulatorNode(BuildmpcNode):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("plant_simulator", **kwargs)
+        try:
+            params = self.parameters_dict()
+            self.config = LoopConfig.from_dict(params)
+            plant = params.get("plant", {})
+            self.time_mode = plant.get("time_mode", "sim")
+            if self.time_mode not in TIME_MODES:
+                raise ValueError(f"plant.time_mode must be one of {TIME_MODES}")
+            self.command_timeout_s = float(plant.get("command_timeout_s", 10.0))
+            if not self.command_timeout_s > 0:
+                raise ValueError("plant.command_timeout_s must be > 0")
+            start_s = parse_time(plant.get("start_time", "2025-01-10T00:00:00Z"))
+            duration_s = float(plant.get("duration_days", 0.0)) * 86400.0
+            if duration_s < 0:
+                raise ValueError("plant.duration_days must be >= 0")
+            self.end_s = start_s + duration_s if duration_s > 0 else math.inf
+            weather_file = plant.get("weather_file", "")
+            weather = load_pvgis_tmy(weather_file) if weather_file else default_weather()
+            self.plant = ThermalPlant(
+                self.config.building, weather, start_s, seed=int(plant.get("seed", 0))
+            )
+        except (ValueError, OSError) as error:
+            raise ConfigError(f"plant_simulator: {error}") from None
+        self.rooms = self.config.room_names
+        self.valves = np.zeros(len(self.rooms), dtype=bool)
+        self.lost_commands = 0
+        self.finished = False
+        self._last_step: PlantStep | None = None
+        self._waiting = False
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._waiting_since_s = 0.0
+        self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, 10)
+        self.temperature_pubs = [
+            self.create_publisher(Temperature, topics.room_temperature_topic(room), RELIABLE_QOS)
+            for room in self.rooms
+        ]
+        self.meter_pub = self.create_publisher(HeatMeter, topics.HEAT_METER, RELIABLE_QOS)
+        self.valve_pub = self.create_publisher(ValveStates, topics.VALVE_STATES, RELIABLE_QOS)
+        self.weather_pub = self.create_publisher(
+            WeatherObservation, topics.WEATHER_OBSERVATION, RELIABLE_QOS
+        )
+        self.create_subscription(ValveStates, topics.VALVE_COMMAND, self.on_command, RELIABLE_QOS)
+        if self.time_mode == "sim":
+            self._kickoff = self.create_timer(0.2, self.on_kickoff, clock=self._wall)
+            self.create_timer(0.05, self.on_watchdog, clock=self._wall)
+        else:
+            rate = float(plant.get("wall_rate", 1.0))
+            self.create_timer(self.config.raw_step_s / rate, self.advance, clock=self._wall)
+            self.publish_outputs()
+
+    @property
+    def time_s(self) -> float:
+        return self.plant.time_s
+
+    def on_kickoff(self) -> None:
+        self._kickoff.cancel()
+        self.publish_outputs()
+
+    def on_command(self, message: ValveStates) -> None:
+        try:
+            stamp_s, valves = valves_from_msg(message, self.rooms)
+        except MessageError as error:
+            self.get_logger().warning(f"dropped: {error}", throttle_duration_sec=60.0)
+            return
+        if self.time_mode == "wall":
+            self.valves = valves
+        elif self._waiting and abs(stamp_s - self.time_s) < 1e-3:
+            self.valves = valves
+            self.advance()
+
+    def on_watchdog(self) -> None:
+        if not self._waiting:
+            return
+        if self._wall.now().nanoseconds * 1e-9 - self._waiting_since_s > self.command_timeout_s:
+            self.lost_commands += 1
+            self.get_logger().warning(
+                f"no valve command for {self.time_s:.0f} s within {self.command_timeout_s} s; "
+                f"valves hold ({self.lost_commands} lost so far)",
+                throttle_duration_sec=600.0,
+            )
+            self.advance()
+
+    def advance(self) -> None:
+        if self.finished:
+            return
+        self._last_step = self.plant.step(self.valves)
+        self.publish_outputs()
+
+    def publish_outputs(self) -> None:
+        time_s = self.time_s
+        if time_s >= self.end_s - 1e-6:
+            self.finished = True
+            self._waiting = False
+            return
+        if self.time_mode == "sim":
+            self.clock_pub.publish(ClockMsg(clock=s_to_stamp(time_s)))
+        step = self._last_step
+        measured = self.plant.measure() if step is None else step.measured_temperature_c
+        noise_var = self.config.building.sensor_noise_k**2
+        for room, publisher, value in zip(self.rooms, self.temperature_pubs, measured, strict=True):
+            publisher.publish(
+                Temperature(
+                    header=header(time_s, room), temperature=float(value), variance=noise_var
+                )
+            )
+        self.meter_pub.publish(self.meter_message(time_s, step))
+        applied = self.valves if step is None else step.valve_open
+        self.valve_pub.publish(valves_msg(time_s, self.rooms, applied))
+        ambient, ghi = self.plant.weather_now()
+        self.weather_pub.publish(
+            WeatherObservation(
+                header=header(time_s),
+                ambient_temperature_c=float(ambient),
+                global_horizontal_irradiance_w_m2=float(ghi),
+            )
+        )
+        if self.time_mode == "sim":
+            self._waiting = True
+            self._waiting_since_s = self._wall.now().nanoseconds * 1e-9
+
+    def meter_message(self, time_s: float, step: PlantStep | None) -> HeatMeter:
+        if step is None:  # nothing metered yet
+            return HeatMeter(header=header(time_s), mode=int(self.plant.mode), valid=False)
+        return HeatMeter(
+            header=header(time_s),
+            thermal_power_w=float(step.meter_power_w),
+            period_s=self.config.raw_step_s,
+            heating_energy_j=float(step.heating_energy_j),
+            cooling_energy_j=float(step.cooling_energy_j),
+            supply_temperature_c=float(step.supply_c),
+            return_temperature_c=float(step.return_c),
+            mass_flow_kg_s=float(step.mass_flow_kg_s),
+            mode=int(step.mode),
+            valid=True,
+        )
+
+
+def main(args=None) -> int:
+    return run_node(PlantSimulatorNode, args)

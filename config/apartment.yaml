@@ -1,0 +1,203 @@
+# The default building: an apartment like the paper's test bed (UMAR, NEST, Empa): two
+# bedrooms of identical plan (bedroom_1 with an exterior wall, bedroom_2 beside another unit),
+# a living/kitchen area with large south-east windows, radiant ceiling panels on on/off
+# valves, one heat meter for the unit. The site and weather are the packaged PVGIS typical
+# year for 45 N 8 E. Units: SI, temperatures in degC, see the parameter names.
+#
+# The /** section is read by every node; the node sections hold node-specific parameters.
+# Use: ros2 run buildmpc_ros <exe> --ros-args --params-file config/apartment.yaml
+/**:
+  ros__parameters:
+    building:
+      name: umar_like_apartment
+      latitude_deg: 45.0
+      longitude_deg: 8.0
+      altitude_m: 250.0
+      adjacent_unit_temperature_c: 21.0
+      mode_policy: auto
+      mode_heating_below_c: 14.0
+      mode_cooling_above_c: 18.0
+      mode_running_mean_h: 48.0
+      sensor_noise_k: 0.05
+      sensor_quantisation_k: 0.1
+      meter_noise_fraction: 0.02
+      raw_step_s: 60.0
+      schedule_utc_offset_h: 1.0
+      internal_gain_variation: 0.0
+      internal_gain_seed: 0
+      rooms:
+        bedroom_1:
+          floor_area_m2: 15.0
+          ceiling_height_m: 2.6
+          air_capacity_j_k: 190000.0
+          mass_capacity_j_k: 600000.0
+          air_mass_conductance_w_k: 300.0
+          exterior_conductance_w_k: 6.3
+          adjacent_unit_conductance_w_k: 0.0
+          infiltration_ach: 0.4
+          panel_capacity_j_k: 72000.0
+          panel_room_conductance_w_k: 48.0
+          panel_air_fraction: 0.3
+          panel_water_ua_w_k: 150.0
+          design_mass_flow_kg_s: 0.05
+          occupants: 1
+          occupant_gain_w: 80.0
+          occupied_from_h: 22.0
+          occupied_to_h: 7.0
+          appliance_gain_w: 10.0
+          internal_air_fraction: 0.5
+          solar_air_fraction: 0.3
+          windows:
+            south_east:
+              area_m2: 3.0
+              orientation_deg: 135.0
+              g_value: 0.35
+        bedroom_2:
+          floor_area_m2: 15.0
+          ceiling_height_m: 2.6
+          air_capacity_j_k: 190000.0
+          mass_capacity_j_k: 600000.0
+          air_mass_conductance_w_k: 300.0
+          exterior_conductance_w_k: 3.8
+          adjacent_unit_conductance_w_k: 3.0
+          infiltration_ach: 0.4
+          panel_capacity_j_k: 72000.0
+          panel_room_conductance_w_k: 48.0
+          panel_air_fraction: 0.3
+          panel_water_ua_w_k: 150.0
+          design_mass_flow_kg_s: 0.05
+          occupants: 1
+          occupant_gain_w: 80.0
+          occupied_from_h: 22.0
+          occupied_to_h: 7.0
+          appliance_gain_w: 10.0
+          internal_air_fraction: 0.5
+          solar_air_fraction: 0.3
+          windows:
+            south_east:
+              area_m2: 3.0
+              orientation_deg: 135.0
+              g_value: 0.35
+        living:
+          floor_area_m2: 40.0
+          ceiling_height_m: 2.6
+          air_capacity_j_k: 500000.0
+          mass_capacity_j_k: 1600000.0
+          air_mass_conductance_w_k: 800.0
+          exterior_conductance_w_k: 20.4
+          adjacent_unit_conductance_w_k: 0.0
+          infiltration_ach: 0.4
+          panel_capacity_j_k: 192000.0
+          panel_room_conductance_w_k: 128.0
+          panel_air_fraction: 0.3
+          panel_water_ua_w_k: 400.0
+          design_mass_flow_kg_s: 0.13
+          occupants: 2
+          occupant_gain_w: 80.0
+          occupied_from_h: 18.0
+          occupied_to_h: 22.0
+          appliance_gain_w: 60.0
+          internal_air_fraction: 0.5
+          solar_air_fraction: 0.3
+          windows:
+            south_east:
+              area_m2: 14.0
+              orientation_deg: 135.0
+              g_value: 0.35
+      walls:
+        bedroom_1_bedroom_2:
+          room_a: bedroom_1
+          room_b: bedroom_2
+          conductance_w_k: 6.0
+        bedroom_1_living:
+          room_a: bedroom_1
+          room_b: living
+          conductance_w_k: 7.2
+        bedroom_2_living:
+          room_a: bedroom_2
+          room_b: living
+          conductance_w_k: 7.2
+      supply:
+        heating_curve_ambient_c:
+        - -10.0
+        - 15.0
+        heating_curve_supply_c:
+        - 38.0
+        - 28.0
+        heating_curve_window_h: 3.0
+        cooling_supply_c: 16.0
+    control:
+      step_s: 1800.0
+      horizon_steps: 12
+    comfort:
+      timezone: Europe/Rome
+      heating:
+        start_hour:
+        - 8.0
+        - 22.0
+        lower_c:
+        - 20.0
+        - 21.0
+        upper_c:
+        - 25.0
+        - 24.0
+      cooling:
+        start_hour:
+        - 8.0
+        - 22.0
+        lower_c:
+        - 21.0
+        - 21.0
+        upper_c:
+        - 27.0
+        - 25.0
+    setpoint:
+      heating_c: 22.0
+      cooling_c: 24.0
+plant_simulator:
+  ros__parameters:
+    plant:
+      start_time: '2025-01-10T00:00:00Z'
+      duration_days: 14.0
+      seed: 0
+      time_mode: sim
+      command_timeout_s: 10.0
+      wall_rate: 1.0
+sensor_node:
+  ros__parameters:
+    sensor:
+      min_c: -10.0
+      max_c: 50.0
+      stale_after_s: 600.0
+      freeze_after_s: 21600.0
+      completion_timeout_s: 0.5
+forecast_node:
+  ros__parameters:
+    forecast:
+      weather_file: ''
+      error:
+        model: none
+        ambient_sigma_k: 0.5
+        ghi_sigma_fraction: 0.1
+        seed: 0
+valve_driver:
+  ros__parameters:
+    pwm:
+      min_on_s: 0.0
+      min_off_s: 0.0
+      tick_source: plant
+      duty_timeout_s: 1.0
+hysteresis_controller:
+  ros__parameters:
+    hysteresis:
+      band_k: 1.0
+      setpoint_source: occupant
+      mode: auto
+bag_recorder:
+  ros__parameters:
+    recorder:
+      output: ''
+      log_time: header
+      chunk_size_bytes: 1048576
+      compression: zstd
+      overwrite: false
