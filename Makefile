@@ -66,7 +66,7 @@ test: setup lint
 	$(TEST_ENV) $(PY) -m pytest
 
 demo: setup
-	$(TEST_ENV) $(VENV)/bin/buildmpc run
+	$(TEST_ENV) $(VENV)/bin/buildmpc run --overwrite
 
 bench: setup
 	$(TEST_ENV) $(VENV)/bin/buildmpc bench
