@@ -16,7 +16,13 @@ from buildmpc_ros.bags import topics
 from buildmpc_ros.core.baseline import BaselineController
 from buildmpc_ros.core.config import LoopConfig
 from buildmpc_ros.msg import DutyCycles, HeatMeter, RoomStates
-from buildmpc_ros.nodes.base import RELIABLE_QOS, BuildmpcNode, ConfigError, run_node
+from buildmpc_ros.nodes.base import (
+    RELIABLE_QOS,
+    BuildmpcNode,
+    ConfigError,
+    run_node,
+    stamp_to_s,
+)
 from buildmpc_ros.nodes.convert import MessageError, duty_msg, room_states_from_msg
 
 
@@ -32,13 +38,20 @@ class HysteresisControllerNode(BuildmpcNode):
         except ValueError as error:
             raise ConfigError(str(error)) from None
         self.rooms = self.config.room_names
-        self.meter_mode = HeatMeter.MODE_OFF
+        # (stamp, mode) of the two latest meter samples: the decision at t uses the latest one
+        # stamped before t, which lock step guarantees has been received.
+        self.meter_modes: list[tuple[float, int]] = []
         self.publisher = self.create_publisher(DutyCycles, topics.DUTY_CYCLES, RELIABLE_QOS)
         self.create_subscription(RoomStates, topics.ROOM_STATES, self.on_states, RELIABLE_QOS)
         self.create_subscription(HeatMeter, topics.HEAT_METER, self.on_meter, RELIABLE_QOS)
 
     def on_meter(self, message: HeatMeter) -> None:
-        self.meter_mode = int(message.mode)
+        stamp = stamp_to_s(message.header.stamp)
+        self.meter_modes = sorted([*self.meter_modes, (stamp, int(message.mode))])[-2:]
+
+    def mode_before(self, time_s: float) -> int:
+        earlier = [mode for stamp, mode in self.meter_modes if stamp < time_s - 1e-6]
+        return earlier[-1] if earlier else HeatMeter.MODE_OFF
 
     def on_states(self, message: RoomStates) -> None:
         try:
@@ -46,7 +59,7 @@ class HysteresisControllerNode(BuildmpcNode):
         except MessageError as error:
             self.get_logger().warning(f"dropped: {error}", throttle_duration_sec=60.0)
             return
-        duty = self.controller.update(time_s, temperature, self.meter_mode)
+        duty = self.controller.update(time_s, temperature, self.mode_before(time_s))
         self.publisher.publish(
             duty_msg(time_s, self.rooms, duty, self.config.step_s, self.controller.name)
         )

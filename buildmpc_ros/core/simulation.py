@@ -1,0 +1,173 @@
+"""The closed loop in the core, without ROS: the node graph's computation, step for step.
+
+Each raw step does what the nodes do, in the order the lock step imposes: the plant's outputs
+at t go to the sensor aggregation, the energy estimator and the weather history; at a control
+instant the room state, the energy of the past step and the forecast are formed and the
+controller decides; the PWM driver commands the valves for t; the plant advances. The same
+core objects with the same parameters are used as in the nodes, so a run gives the same data
+set as the graph does (a test checks this), minutes of wall time for a year of sim time. The
+long studies (sample efficiency, comparisons) use it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from buildmpc_ros.core.config import LoopConfig
+from buildmpc_ros.core.estimator import EnergyEstimator
+from buildmpc_ros.core.forecast import ForecastErrorConfig, WeatherForecaster
+from buildmpc_ros.core.history import DatasetBuilder
+from buildmpc_ros.core.plant import ThermalPlant
+from buildmpc_ros.core.pwm import PwmConfig, PwmDriver
+from buildmpc_ros.core.sensing import RoomStateAggregator
+from buildmpc_ros.core.types import MODE_OFF, Dataset
+from buildmpc_ros.core.weather import WeatherSeries, default_weather
+
+
+@dataclass
+class ControlContext:
+    """What a controller sees at a control instant.
+
+    Attributes
+    ----------
+    time_s : float
+        The control instant (start of the step to decide).
+    temperature_c : (R,) array
+        Room temperatures of the step that just ended, °C (NaN where not usable).
+    mode : int
+        Heating/cooling mode last reported by the heat meter.
+    history : DatasetBuilder
+        Everything measured so far (the controller's recent history).
+    forecast_ambient_c, forecast_ghi_w_m2 : (N,) arrays
+        The weather forecast issued at ``time_s``.
+    supply_c : float
+        Last supply temperature reported by the heat meter, °C.
+    plant : ThermalPlant
+        The plant itself; only the oracle controller may look at it.
+    """
+
+    time_s: float
+    temperature_c: np.ndarray
+    mode: int
+    history: DatasetBuilder
+    forecast_ambient_c: np.ndarray
+    forecast_ghi_w_m2: np.ndarray
+    supply_c: float
+    plant: ThermalPlant
+
+
+class Controller(Protocol):
+    name: str
+
+    def decide(self, context: ControlContext) -> np.ndarray:
+        """Duty cycles (R,) in [0, 1] for the step starting at ``context.time_s``."""
+
+
+@dataclass
+class SimulationResult:
+    dataset: Dataset
+    duty_commanded: np.ndarray  # (K, R) duty cycles the controller asked for
+    decisions: list[dict]  # per control instant: whatever the controller reports
+    true_energy_j: np.ndarray  # (R,) hydronic energy really delivered (signed), J
+
+
+def simulate(
+    config: LoopConfig,
+    controller: Controller,
+    start_s: float,
+    days: float,
+    seed: int = 0,
+    weather: WeatherSeries | None = None,
+    forecast_error: ForecastErrorConfig | None = None,
+    progress: Callable[[float, float], None] | None = None,
+) -> SimulationResult:
+    """Run the closed loop for ``days`` of sim time from ``start_s``.
+
+    Parameters mirror the nodes' defaults (see ``config/apartment.yaml``).
+    """
+    if not days > 0:
+        raise ValueError(f"days must be > 0, got {days}")
+    weather = weather if weather is not None else default_weather()
+    building = config.building
+    rooms = config.room_names
+    plant = ThermalPlant(building, weather, start_s, seed=seed)
+    aggregator = RoomStateAggregator(rooms, config.step_s)
+    estimator = EnergyEstimator(rooms, np.array(building.design_mass_flows_kg_s), config.step_s)
+    forecaster = WeatherForecaster(weather, config.horizon_steps, config.step_s, forecast_error)
+    driver = PwmDriver(rooms, PwmConfig(period_s=config.step_s, raw_step_s=config.raw_step_s))
+    history = DatasetBuilder(
+        rooms, config.step_s, building.neighbours(), building.latitude_deg,
+        building.longitude_deg, building.altitude_m,
+    )
+    end_s = start_s + days * 86400.0
+    step = None
+    meter_mode = previous_meter_mode = MODE_OFF
+    supply_sum = supply_weight = 0.0
+    last_supply = math.nan
+    commanded: list[np.ndarray] = []
+    decisions: list[dict] = []
+    true_energy = np.zeros(len(rooms))
+    last_progress = start_s
+    while plant.time_s < end_s - 1e-6:
+        time_s = plant.time_s
+        control = config.is_control_instant(time_s)
+        measured = plant.measure() if step is None else step.measured_temperature_c
+        # sensor_node
+        for room, value in zip(rooms, measured, strict=True):
+            aggregator.add_reading(room, time_s, float(value), now_s=time_s)
+        # weather history (the MPC node's /plant/weather subscription)
+        ambient, ghi = plant.weather_now()
+        history.add_weather(time_s, float(ambient), float(ghi))
+        # energy_estimator
+        if step is not None:
+            estimator.add_sample(step.meter_power_w, config.raw_step_s, step.valve_open)
+            supply_sum += step.supply_c * config.raw_step_s
+            supply_weight += config.raw_step_s
+            previous_meter_mode, meter_mode = meter_mode, step.mode
+            last_supply = step.supply_c
+            true_energy += step.hydronic_power_w * config.raw_step_s
+        if control:
+            sample = aggregator.close_step(time_s)
+            temperature = np.where(np.isfinite(sample.temperature_c), sample.temperature_c, np.nan)
+            history.add_room_states(time_s, temperature)
+            if estimator.pending_period_s > 0:
+                energy = estimator.close_step()
+                supply = supply_sum / supply_weight if supply_weight else math.nan
+                valid = energy.period_s >= config.step_s - 1e-6
+                nan = np.full(len(rooms), math.nan)
+                history.add_energy(
+                    time_s - energy.period_s,
+                    energy.energy_j if valid else nan,
+                    energy.valve_duty if valid else nan,
+                    supply if valid else math.nan,
+                    meter_mode,
+                )
+                supply_sum = supply_weight = 0.0
+            forecast_ambient, forecast_ghi = forecaster.forecast(time_s)
+            # hysteresis_controller / mpc_node: the mode of the last meter sample before t
+            context = ControlContext(
+                time_s=time_s, temperature_c=temperature,
+                mode=previous_meter_mode,
+                history=history, forecast_ambient_c=forecast_ambient,
+                forecast_ghi_w_m2=forecast_ghi, supply_c=last_supply, plant=plant,
+            )
+            duty = np.asarray(controller.decide(context), dtype=float)
+            commanded.append(duty)
+            decisions.append(getattr(controller, "last_report", {}) or {})
+            driver.set_duty(duty, time_s)
+        # valve_driver, then the plant advances
+        step = plant.step(driver.valve_states(time_s))
+        if progress is not None and plant.time_s - last_progress >= 86400.0:
+            last_progress = plant.time_s
+            progress(plant.time_s - start_s, end_s - start_s)
+    return SimulationResult(
+        dataset=history.dataset(),
+        duty_commanded=np.array(commanded),
+        decisions=decisions,
+        true_energy_j=true_energy,
+    )
