@@ -1,0 +1,511 @@
+"""Tests of the thermal plant: exactness, first law, steady state, meter, noise, oracle model."""
+
+import dataclasses
+import time
+
+import numpy as np
+import pytest
+from scipy.linalg import solve
+
+from buildmpc_ros.core.building import BuildingConfig, Room, Window, default_building
+from buildmpc_ros.core.plant import FLOW_NAMES, ThermalPlant, internal_gains_w
+from buildmpc_ros.core.solar import sun_position
+from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, Forecast
+from buildmpc_ros.core.weather import constant_weather, default_weather
+
+WATER_CP = 4186.0
+START = float(np.datetime64("2025-01-10T00:00", "s").astype(np.int64))
+
+
+@pytest.fixture(scope="module")
+def weather():
+    return default_weather()
+
+
+def quiet(building: BuildingConfig, **changes) -> BuildingConfig:
+    """The building without measurement noise (and with ``changes``)."""
+    return dataclasses.replace(
+        building, sensor_noise_k=0.0, sensor_quantisation_k=0.0, meter_noise_fraction=0.0, **changes
+    )
+
+
+def single_room(**room_changes) -> BuildingConfig:
+    room = Room(
+        name="cell",
+        floor_area_m2=10.0,
+        air_capacity_j_k=1.0e5,
+        mass_capacity_j_k=5.0e5,
+        air_mass_conductance_w_k=100.0,
+        exterior_conductance_w_k=10.0,
+        adjacent_unit_conductance_w_k=0.0,
+        infiltration_ach=0.0,
+        windows=(),
+        panel_capacity_j_k=3.0e4,
+        panel_room_conductance_w_k=30.0,
+        panel_water_ua_w_k=100.0,
+        design_mass_flow_kg_s=0.05,
+        occupants=0,
+        appliance_gain_w=0.0,
+    )
+    room = dataclasses.replace(room, **room_changes)
+    return BuildingConfig(
+        name="cell",
+        latitude_deg=45.0,
+        longitude_deg=8.0,
+        altitude_m=0.0,
+        rooms=(room,),
+        mode_policy="heating",
+        sensor_noise_k=0.0,
+        sensor_quantisation_k=0.0,
+        meter_noise_fraction=0.0,
+    )
+
+
+def random_valves(rng, n, rooms, hold=7):
+    """Valve states switching every ``hold`` steps."""
+    blocks = rng.random((n // hold + 1, rooms)) < 0.5
+    return np.repeat(blocks, hold, axis=0)[:n]
+
+
+def test_first_law_over_days_with_switching(weather):
+    plant = ThermalPlant(default_building(), weather, START, seed=3)
+    n = 3 * 1440
+    valves = random_valves(np.random.default_rng(1), n, 3)
+    stored0 = plant.room_stored_energy_j()
+    flows = {name: np.zeros(3) for name in FLOW_NAMES}
+    for k in range(n):
+        step = plant.step(valves[k])
+        for name in FLOW_NAMES:
+            flows[name] += step.energy_flows_j[name]
+    change = plant.room_stored_energy_j() - stored0
+    inflow = sum(flows.values())
+    throughput = sum(np.abs(f) for f in flows.values())
+    assert np.all(throughput > 1e6)  # the check is not vacuous
+    np.testing.assert_allclose(change, inflow, rtol=0, atol=1e-9 * throughput.max())
+    # Internal walls only move heat between rooms; sums of gains are what went in.
+    assert abs(flows["walls"].sum()) < 1e-9 * np.abs(flows["walls"]).max()
+    assert flows["hydronic"].sum() > 0 and np.all(flows["ambient"] < 0)
+    assert plant.stored_energy_j() - stored0.sum() == pytest.approx(
+        inflow.sum(), abs=1e-6 * throughput.max()
+    )
+
+
+def test_one_state_matches_the_analytical_exponential():
+    # Mass and panel practically decoupled: a single air node losing heat to 0 °C ambient.
+    b = single_room(air_mass_conductance_w_k=1e-9, panel_room_conductance_w_k=1e-9)
+    plant = ThermalPlant(b, constant_weather(0.0), START, initial_temperature_c=20.0)
+    room = b.rooms[0]
+    closed = np.zeros(1, dtype=bool)
+    times, temps = [], []
+    for _ in range(600):
+        step = plant.step(closed)
+        times.append(step.time_s - START)
+        temps.append(step.air_temperature_c[0])
+    tau = room.air_capacity_j_k / room.exterior_conductance_w_k
+    expected = 20.0 * np.exp(-np.array(times) / tau)
+    np.testing.assert_allclose(temps, expected, rtol=1e-7)
+    # The panel alone, valve open: C_p dT/dt = ṁ c ε (T_sup - T_p) with ε = 1 - exp(-NTU).
+    supply = float(
+        np.interp(0.0, b.supply.heating_curve_ambient_c, b.supply.heating_curve_supply_c)
+    )
+    flow_cap = room.design_mass_flow_kg_s * WATER_CP
+    k_water = flow_cap * (1.0 - np.exp(-room.panel_water_ua_w_k / flow_cap))
+    plant = ThermalPlant(b, constant_weather(0.0), START, initial_temperature_c=20.0)
+    open_ = np.ones(1, dtype=bool)
+    energy = 0.0
+    for k in range(1, 31):
+        step = plant.step(open_)
+        energy += step.energy_flows_j["hydronic"][0]
+        t = k * b.raw_step_s
+        panel = supply + (20.0 - supply) * np.exp(-k_water * t / room.panel_capacity_j_k)
+        assert plant.state[2] == pytest.approx(panel, rel=1e-8)
+    assert energy == pytest.approx(room.panel_capacity_j_k * (plant.state[2] - 20.0), rel=1e-7)
+
+
+def hand_steady_state(b: BuildingConfig, ambient: float, supply: float, gains: np.ndarray):
+    """Steady node temperatures of the building, all valves open, from the heat balances."""
+    R = len(b.rooms)
+    names = b.room_names
+    G = np.zeros((3 * R, 3 * R))
+    q = np.zeros(3 * R)
+    for i, r in enumerate(b.rooms):
+        a, m, p = i, R + i, 2 * R + i
+        infiltration = (
+            1.2 * 1005.0 * r.floor_area_m2 * r.ceiling_height_m * r.infiltration_ach / 3600
+        )
+        h_out = r.exterior_conductance_w_k + infiltration
+        g_air = r.panel_air_fraction * r.panel_room_conductance_w_k
+        g_mass = r.panel_room_conductance_w_k - g_air
+        flow_cap = r.design_mass_flow_kg_s * WATER_CP
+        k_water = flow_cap * (1 - np.exp(-r.panel_water_ua_w_k / flow_cap))
+        # air: to ambient, neighbour unit, mass, panel
+        for node, other, g in ((a, m, r.air_mass_conductance_w_k), (a, p, g_air), (m, p, g_mass)):
+            G[node, node] += g
+            G[other, other] += g
+            G[node, other] -= g
+            G[other, node] -= g
+        G[a, a] += h_out + r.adjacent_unit_conductance_w_k
+        q[a] += h_out * ambient + r.adjacent_unit_conductance_w_k * b.adjacent_unit_temperature_c
+        q[a] += r.internal_air_fraction * gains[i]
+        q[m] += (1 - r.internal_air_fraction) * gains[i]
+        G[p, p] += k_water
+        q[p] += k_water * supply
+    for wall in b.walls:
+        i, j = names.index(wall.room_a), names.index(wall.room_b)
+        G[i, i] += wall.conductance_w_k
+        G[j, j] += wall.conductance_w_k
+        G[i, j] -= wall.conductance_w_k
+        G[j, i] -= wall.conductance_w_k
+    return solve(G, q)
+
+
+def test_steady_state_matches_hand_computed_network():
+    rooms = tuple(
+        dataclasses.replace(r, occupants=0, appliance_gain_w=40.0 + 30.0 * i)
+        for i, r in enumerate(default_building().rooms)
+    )
+    b = quiet(default_building(), rooms=rooms, mode_policy="heating")
+    ambient = 3.0
+    plant = ThermalPlant(b, constant_weather(ambient, 0.0), START, initial_temperature_c=20.0)
+    supply = float(
+        np.interp(ambient, b.supply.heating_curve_ambient_c, b.supply.heating_curve_supply_c)
+    )
+    expected = hand_steady_state(b, ambient, supply, np.array([40.0, 70.0, 100.0]))
+    valves = np.ones(3, dtype=bool)
+    for _ in range(40 * 1440):  # 40 days: many times the slowest time constant
+        step = plant.step(valves)
+    np.testing.assert_allclose(plant.state, expected, atol=1e-6)
+    assert step.supply_c == pytest.approx(supply)
+    # In the steady state the water delivers exactly what leaves through the envelope.
+    losses = -(step.energy_flows_j["ambient"].sum() + step.energy_flows_j["adjacent_unit"].sum())
+    assert step.meter_power_w * b.raw_step_s == pytest.approx(
+        losses - 210.0 * b.raw_step_s, rel=1e-6
+    )
+
+
+def test_hydronic_power_sign_and_zero_when_closed(weather):
+    b = default_building()
+    plant = ThermalPlant(b, weather, START, seed=0)
+    assert plant.mode == MODE_HEATING  # January
+    closed = plant.step(np.zeros(3, dtype=bool))
+    assert np.all(closed.hydronic_power_w == 0.0)
+    assert closed.meter_power_w == 0.0 and closed.mass_flow_kg_s == 0.0
+    assert closed.heating_energy_j == 0.0 and closed.cooling_energy_j == 0.0
+    one = plant.step(np.array([False, True, False]))
+    assert one.hydronic_power_w[1] > 100.0
+    assert one.hydronic_power_w[0] == 0.0 and one.hydronic_power_w[2] == 0.0
+    assert one.mass_flow_kg_s == pytest.approx(b.rooms[1].design_mass_flow_kg_s)
+    # Mixing: the return temperature closes the meter's balance Q = ṁ c (T_sup - T_ret).
+    flow_cap = one.mass_flow_kg_s * WATER_CP
+    assert flow_cap * (one.supply_c - one.return_c) == pytest.approx(one.hydronic_power_w.sum())
+    assert one.return_c < one.supply_c
+    assert one.heating_energy_j > 0.0 and one.cooling_energy_j == 0.0
+
+
+def test_cooling_mode_cools(weather):
+    b = quiet(default_building(), mode_policy="cooling")
+    start = float(np.datetime64("2025-07-20T06:00", "s").astype(np.int64))
+    cooled = ThermalPlant(b, weather, start, initial_temperature_c=26.0)
+    free = ThermalPlant(b, weather, start, initial_temperature_c=26.0)
+    assert cooled.mode == MODE_COOLING and cooled.supply_c == b.supply.cooling_supply_c
+    for _ in range(240):
+        a = cooled.step(np.ones(3, dtype=bool))
+        f = free.step(np.zeros(3, dtype=bool))
+        assert np.all(a.hydronic_power_w < 0.0) and a.mode == MODE_COOLING
+    assert np.all(a.air_temperature_c < f.air_temperature_c - 1.0)
+    assert a.cooling_energy_j > 0.0 and a.heating_energy_j == 0.0
+    assert a.return_c > a.supply_c
+    # Auto mode picks cooling in a hot July.
+    auto = ThermalPlant(default_building(), weather, start)
+    assert auto.mode == MODE_COOLING and auto.state[0] == 24.0
+
+
+def test_auto_mode_hysteresis():
+    b = default_building()
+    assert ThermalPlant(b, constant_weather(25.0), START).mode == MODE_COOLING
+    assert ThermalPlant(b, constant_weather(5.0), START).mode == MODE_HEATING
+    # Between the thresholds the mode holds; the initial one is the nearer side.
+    between = 0.5 * (b.mode_heating_below_c + b.mode_cooling_above_c)
+    assert ThermalPlant(b, constant_weather(between - 0.5), START).mode == MODE_HEATING
+    assert ThermalPlant(b, constant_weather(between + 0.5), START).mode == MODE_COOLING
+
+
+def test_mode_switches_with_running_mean(weather):
+    # Late spring in the typical year: the 48 h mean passes 18 °C and cooling starts.
+    start = float(np.datetime64("2025-05-01T00:00", "s").astype(np.int64))
+    plant = ThermalPlant(default_building(), weather, start)
+    modes = [plant.mode]
+    means = []
+    for _day in range(60):
+        for _ in range(1440):
+            step = plant.step(np.zeros(3, dtype=bool))
+        modes.append(step.mode)
+        t = step.time_s
+        means.append(float(weather.mean_over(t - 48 * 3600, 48 * 3600, 1)[0][0]))
+    assert MODE_HEATING in modes and MODE_COOLING in modes
+    means = np.array(means)
+    modes = np.array(modes[1:])
+    # (the mode of the last step reads the mean up to its start, a minute earlier)
+    assert np.all(modes[means > 18.05] == MODE_COOLING)
+    assert np.all(modes[means < 13.95] == MODE_HEATING)
+
+
+def test_seeds_change_only_the_noise(weather):
+    b = default_building()
+    n = 600
+    valves = random_valves(np.random.default_rng(5), n, 3)
+    runs = {}
+    for seed in (1, 1, 2):
+        plant = ThermalPlant(b, weather, START, seed=seed)
+        steps = [plant.step(v) for v in valves]
+        runs.setdefault(seed, []).append(steps)
+    a, again = runs[1]
+    other = runs[2][0]
+    for s1, s2, s3 in zip(a, again, other, strict=True):
+        np.testing.assert_array_equal(s1.measured_temperature_c, s2.measured_temperature_c)
+        assert s1.meter_power_w == s2.meter_power_w
+        np.testing.assert_array_equal(s1.air_temperature_c, s3.air_temperature_c)
+        np.testing.assert_array_equal(s1.hydronic_power_w, s3.hydronic_power_w)
+    measured_1 = np.array([s.measured_temperature_c for s in a])
+    measured_2 = np.array([s.measured_temperature_c for s in other])
+    truth = np.array([s.air_temperature_c for s in a])
+    assert np.any(measured_1 != measured_2)
+    # Readings: truth + N(0, σ²), quantised to the sensor resolution.
+    q = b.sensor_quantisation_k
+    np.testing.assert_allclose(measured_1 / q, np.round(measured_1 / q), atol=1e-9)
+    error = measured_1 - truth
+    assert abs(error.mean()) < 0.01
+    assert 0.8 * b.sensor_noise_k < error.std() < 1.2 * np.sqrt(b.sensor_noise_k**2 + q**2 / 12)
+    meter = np.array([s.meter_power_w for s in a])
+    true_power = np.array([s.hydronic_power_w.sum() for s in a])
+    on = true_power != 0
+    relative = meter[on] / true_power[on] - 1.0
+    assert relative.std() == pytest.approx(b.meter_noise_fraction, rel=0.15)
+
+
+def test_readings_between_steps(weather):
+    b = default_building()
+    plant = ThermalPlant(b, weather, START, seed=4)
+    twin = ThermalPlant(b, weather, START, seed=4)
+    reading = plant.measure()
+    assert reading.shape == (3,)
+    assert np.all(
+        np.abs(reading - plant.air_temperature_c) < 5 * b.sensor_noise_k + b.sensor_quantisation_k
+    )
+    ambient, ghi = plant.weather_now()
+    expected = weather.mean_over(START - 60.0, 60.0, 1)
+    assert (ambient, ghi) == (float(expected[0][0]), float(expected[1][0]))
+    # An extra reading does not change the noise of the steps.
+    valves = np.array([True, False, True])
+    a, c = plant.step(valves), twin.step(valves)
+    np.testing.assert_array_equal(a.measured_temperature_c, c.measured_temperature_c)
+    assert plant.weather_now() == pytest.approx((a.ambient_c, a.ghi_w_m2), rel=1e-12, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    "valves, message",
+    [
+        (np.ones(2, dtype=bool), r"shape \(3,\)"),
+        (np.ones((3, 1), dtype=bool), r"shape \(3,\)"),
+        (np.array([0.0, 1.0, 0.0]), "dtype"),
+        (np.array([0, 2, 1]), "0/1"),
+        (["a", "b", "c"], "dtype"),
+    ],
+)
+def test_invalid_valve_arrays_raise(weather, valves, message):
+    plant = ThermalPlant(default_building(), weather, START)
+    with pytest.raises(ValueError, match=message):
+        plant.step(valves)
+    plant.step(np.array([0, 1, 1]))  # 0/1 integers are accepted
+
+
+def test_internal_gain_schedule():
+    b = default_building()
+    local = b.schedule_utc_offset_h
+    day = START
+    hours = np.array([3.0, 12.0, 19.0, 23.5])
+    gains = internal_gains_w(b, day + (hours - local) * 3600.0)
+    bed, living = b.rooms[0], b.rooms[2]
+    person = bed.occupant_gain_w
+    np.testing.assert_allclose(gains[:, 0], bed.appliance_gain_w + person * np.array([1, 0, 0, 1]))
+    np.testing.assert_allclose(
+        gains[:, 2], living.appliance_gain_w + 2 * person * np.array([0, 0, 1, 0])
+    )
+
+
+def test_internal_gain_variation_is_seeded_by_the_building():
+    b = quiet(default_building(), internal_gain_variation=0.3, internal_gain_seed=7)
+    runs = []
+    for seed in (1, 2):
+        plant = ThermalPlant(b, constant_weather(5.0), START, seed=seed)
+        runs.append([plant.step(np.zeros(3, dtype=bool)).internal_gain_w for _ in range(300)])
+    np.testing.assert_array_equal(runs[0], runs[1])
+    nominal = internal_gains_w(b, START + 60.0 * (np.arange(300) + 0.5))
+    assert np.any(np.abs(np.array(runs[0]) - nominal) > 1.0)
+
+
+def test_window_solar_gains_reach_the_room(weather):
+    b = quiet(default_building())
+    plant = ThermalPlant(b, weather, float(np.datetime64("2025-04-02T00:00", "s").astype(np.int64)))
+    solar = np.array([plant.step(np.zeros(3, dtype=bool)).solar_gain_w for _ in range(1440)])
+    assert np.all(solar >= 0) and solar[:, 2].max() > 500.0
+    # Identical bedroom windows: identical gains; none at night (the first hours UTC).
+    np.testing.assert_array_equal(solar[:, 0], solar[:, 1])
+    assert np.all(solar[:240] == 0.0)
+
+
+def test_year_of_steps_runs_fast(weather):
+    plant = ThermalPlant(default_building(), weather, START)
+    valves = random_valves(np.random.default_rng(0), 20000, 3, hold=13)
+    tic = time.perf_counter()
+    for v in valves:
+        plant.step(v)
+    rate = len(valves) / (time.perf_counter() - tic)
+    print(f"plant steps per second: {rate:.0f} (a year of 1-min steps: {525600 / rate:.1f} s)")
+    assert rate > 10000.0
+
+
+# ----------------------------------------------------------------- oracle model
+
+
+def simulate_duty(plant: ThermalPlant, duty: np.ndarray, per_step: int) -> np.ndarray:
+    """Run ``plant`` with PWM of ``duty`` (N, R), open first; air temperatures at step ends."""
+    out = []
+    for row in duty:
+        minutes = np.round(row * per_step)
+        for j in range(per_step):
+            step = plant.step(j < minutes)
+        out.append(step.air_temperature_c)
+    return np.array(out)
+
+
+def forecast_for(plant: ThermalPlant, weather, n: int, step_s: float) -> Forecast:
+    ambient, ghi = weather.mean_over(plant.time_s, step_s, n)
+    return Forecast(
+        time_s=plant.time_s + step_s * np.arange(n),
+        step_s=step_s,
+        ambient_c=ambient,
+        ghi_w_m2=ghi,
+        supply_c=plant.supply_c,
+        mode=plant.mode,
+    )
+
+
+def warmed_up_pair(weather, start=START):
+    """Two identical plants, run for a while with switching valves."""
+    plants = [
+        ThermalPlant(quiet(default_building()), weather, start, initial_temperature_c=19.0)
+        for _ in range(2)
+    ]
+    valves = random_valves(np.random.default_rng(2), 300, 3)
+    for plant in plants:
+        for v in valves:
+            plant.step(v)
+    return plants
+
+
+def test_linear_prediction_exact_for_zero_and_full_duty():
+    weather = constant_weather(0.0, 0.0)  # inputs constant within the control steps
+    n, step_s, per_step = 12, 1800.0, 30
+    for duty_value, tol in ((0.0, 1e-9), (1.0, 1e-5)):
+        reference, plant = warmed_up_pair(weather)
+        prediction = reference.linear_prediction(forecast_for(reference, weather, n, step_s))
+        duty = np.full((n, 3), duty_value)
+        simulated = simulate_duty(plant, duty, per_step)
+        error = np.abs(prediction.temperatures(duty) - simulated).max()
+        print(f"oracle error at duty {duty_value}: {error:.2e} K")
+        assert error < tol
+    # Causal, and opening a room's valve warms that room later on.
+    gain = prediction.gain_c
+    for k in range(n):
+        assert np.all(gain[k, :, k + 1 :, :] == 0.0)
+        for j in range(k + 1):
+            assert np.all(np.diag(gain[k, :, j, :]) > 0.0)
+
+
+def test_linear_prediction_with_real_weather_and_pwm_errors(weather):
+    n, step_s, per_step = 14, 1800.0, 30
+    start = float(np.datetime64("2025-02-03T05:00", "s").astype(np.int64))
+    reference, _ = warmed_up_pair(weather, start)
+    forecast = forecast_for(reference, weather, n, step_s)
+    prediction = reference.linear_prediction(forecast)
+    rng = np.random.default_rng(4)
+    report = {}
+    for name, duty in (
+        ("0", np.zeros((n, 3))),
+        ("1", np.ones((n, 3))),
+        ("0.5", np.full((n, 3), 0.5)),
+        ("random", rng.integers(0, 31, (n, 3)) / 30.0),
+    ):
+        _, plant = warmed_up_pair(weather, start)
+        simulated = simulate_duty(plant, duty, per_step)
+        report[name] = np.abs(prediction.temperatures(duty) - simulated).max()
+        # Linearised around this very plan, the prediction reproduces the plan exactly.
+        local = reference.linear_prediction(forecast, reference_duty=duty)
+        report[name + " (local)"] = np.abs(local.temperatures(duty) - simulated).max()
+    print("oracle max error over 7 h [K]:", {k: round(float(v), 4) for k, v in report.items()})
+    # Only the step means of the forecast differ from the plant's 1-min inputs.
+    assert report["0"] < 0.02 and report["0 (local)"] < 0.02
+    assert report["1"] < 0.05
+    assert report["0.5 (local)"] < 0.05 and report["random (local)"] < 0.05
+    # The PWM response is concave in the duty: in between, the affine path linearisation is
+    # an approximation, with errors of some tenths of a kelvin over the horizon.
+    assert 0.05 < report["0.5"] < 1.0 and report["random"] < 1.0
+
+
+def test_local_linearisation_against_the_plant():
+    weather = constant_weather(-1.0, 0.0)
+    n, step_s, per_step = 8, 1800.0, 30
+    reference, _ = warmed_up_pair(weather)
+    forecast = forecast_for(reference, weather, n, step_s)
+    rng = np.random.default_rng(6)
+    plan = rng.integers(5, 25, (n, 3)) / 30.0
+    local = reference.linear_prediction(forecast, reference_duty=plan)
+    _, plant = warmed_up_pair(weather)
+    np.testing.assert_allclose(
+        local.temperatures(plan), simulate_duty(plant, plan, per_step), atol=1e-9
+    )
+    # One more minute of opening in one room and step: first-order accurate.
+    nudged = plan.copy()
+    nudged[2, 1] += 1.0 / 30.0
+    _, plant = warmed_up_pair(weather)
+    simulated = simulate_duty(plant, nudged, per_step)
+    change = simulated - local.temperatures(plan)
+    predicted_change = local.temperatures(nudged) - local.temperatures(plan)
+    assert np.abs(change).max() > 1e-3
+    np.testing.assert_allclose(predicted_change, change, atol=0.02 * np.abs(change).max())
+
+
+def test_linear_prediction_validation(weather):
+    plant = ThermalPlant(default_building(), weather, START)
+    forecast = forecast_for(plant, weather, 4, 1800.0)
+    late = dataclasses.replace(forecast, time_s=forecast.time_s + 3600.0)
+    with pytest.raises(ValueError, match="plant time"):
+        plant.linear_prediction(late)
+    with pytest.raises(ValueError, match="reference_duty"):
+        plant.linear_prediction(forecast, reference_duty=np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="reference_duty"):
+        plant.linear_prediction(forecast, reference_duty=np.full((4, 3), 1.5))
+
+
+def test_supply_override_in_prediction(weather):
+    plant = ThermalPlant(quiet(default_building()), weather, START)
+    forecast = forecast_for(plant, weather, 4, 1800.0)
+    warm = plant.linear_prediction(forecast, supply_c=40.0)
+    cool = plant.linear_prediction(forecast, supply_c=25.0)
+    np.testing.assert_allclose(warm.offset_c, cool.offset_c)  # closed valves: supply irrelevant
+    assert np.all(warm.gain_c[-1, 0, 0, 0] > cool.gain_c[-1, 0, 0, 0])
+
+
+def test_solar_gain_of_a_single_south_window():
+    b = single_room(windows=(Window(2.0, 180.0, 0.5, "south"),))
+    start = float(np.datetime64("2025-03-20T06:00", "s").astype(np.int64))
+    plant = ThermalPlant(b, constant_weather(5.0, 300.0), start)
+    gains = np.array([plant.step(np.zeros(1, dtype=bool)).solar_gain_w[0] for _ in range(720)])
+    mids = start + 60.0 * (np.arange(720) + 0.5)
+    elevation, azimuth = sun_position(mids, 45.0, 8.0, 0.0)
+    facing = np.maximum(np.cos(np.radians(azimuth - 180.0)), 0.0)
+    cot = np.cos(np.radians(elevation)) / np.sin(np.radians(elevation))
+    expected = np.where(elevation >= 5.0, 2.0 * 0.5 * facing * np.minimum(300.0 * cot, 1000.0), 0.0)
+    np.testing.assert_allclose(gains, expected, rtol=1e-9, atol=1e-9)
+    assert gains.max() > 200.0
