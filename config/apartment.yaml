@@ -6,6 +6,7 @@
 #
 # The /** section is read by every node; the node sections hold node-specific parameters.
 # Use: ros2 run buildmpc_ros <exe> --ros-args --params-file config/apartment.yaml
+# Written by `buildmpc config`.
 /**:
   ros__parameters:
     building:
@@ -30,7 +31,7 @@
           floor_area_m2: 15.0
           ceiling_height_m: 2.6
           air_capacity_j_k: 190000.0
-          mass_capacity_j_k: 600000.0
+          mass_capacity_j_k: 900000.0
           air_mass_conductance_w_k: 300.0
           exterior_conductance_w_k: 6.3
           adjacent_unit_conductance_w_k: 0.0
@@ -51,12 +52,12 @@
             south_east:
               area_m2: 3.0
               orientation_deg: 135.0
-              g_value: 0.35
+              g_value: 0.2
         bedroom_2:
           floor_area_m2: 15.0
           ceiling_height_m: 2.6
           air_capacity_j_k: 190000.0
-          mass_capacity_j_k: 600000.0
+          mass_capacity_j_k: 900000.0
           air_mass_conductance_w_k: 300.0
           exterior_conductance_w_k: 3.8
           adjacent_unit_conductance_w_k: 3.0
@@ -77,14 +78,14 @@
             south_east:
               area_m2: 3.0
               orientation_deg: 135.0
-              g_value: 0.35
+              g_value: 0.2
         living:
           floor_area_m2: 40.0
           ceiling_height_m: 2.6
           air_capacity_j_k: 500000.0
-          mass_capacity_j_k: 1600000.0
+          mass_capacity_j_k: 2400000.0
           air_mass_conductance_w_k: 800.0
-          exterior_conductance_w_k: 20.4
+          exterior_conductance_w_k: 18.2
           adjacent_unit_conductance_w_k: 0.0
           infiltration_ach: 0.4
           panel_capacity_j_k: 192000.0
@@ -101,9 +102,9 @@
           solar_air_fraction: 0.3
           windows:
             south_east:
-              area_m2: 14.0
+              area_m2: 12.0
               orientation_deg: 135.0
-              g_value: 0.35
+              g_value: 0.2
       walls:
         bedroom_1_bedroom_2:
           room_a: bedroom_1
@@ -158,7 +159,7 @@ plant_simulator:
   ros__parameters:
     plant:
       start_time: '2025-01-10T00:00:00Z'
-      duration_days: 14.0
+      duration_days: 0.0
       seed: 0
       time_mode: sim
       command_timeout_s: 10.0
@@ -193,6 +194,15 @@ hysteresis_controller:
       band_k: 1.0
       setpoint_source: occupant
       mode: auto
+mpc_node:
+  ros__parameters:
+    mpc:
+      model_file: ''
+      input_weight: 1.0
+      slack_weight: 100.0
+      time_limit_s: 10.0
+      max_input_age_s: 600.0
+      input_timeout_s: 2.0
 bag_recorder:
   ros__parameters:
     recorder:
@@ -201,3 +211,13 @@ bag_recorder:
       chunk_size_bytes: 1048576
       compression: zstd
       overwrite: false
+      flush_every_s: 5.0
+bag_player:
+  ros__parameters:
+    player:
+      bag: ''
+      rate: 1.0
+      start_offset_s: 0.0
+      duration_s: 0.0
+      loop: false
+      clock: true

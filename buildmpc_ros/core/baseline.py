@@ -74,5 +74,9 @@ class BaselineController:
             return self.hysteresis.update(temperature_c, 0.0, MODE_OFF)
         return self.hysteresis.update(temperature_c, self.setpoint_c(time_s, mode), mode)
 
+    def decide(self, context) -> np.ndarray:
+        """The :class:`~buildmpc_ros.core.simulation.Controller` interface."""
+        return self.update(context.time_s, context.temperature_c, context.mode)
+
 
 __all__ = ["BaselineController", "MODE_COOLING", "MODE_HEATING", "SETPOINT_SOURCES"]

@@ -80,7 +80,9 @@ class BagPlayerNode(BuildmpcNode):
             raise ConfigError(f"bag_player: {error}") from None
         self.publishers_by_topic = {
             name: self.create_publisher(
-                message_class(recorded[name].type), name, qos_from_recorded(recorded[name].offered_qos)
+                message_class(recorded[name].type),
+                name,
+                qos_from_recorded(recorded[name].offered_qos),
             )
             for name in self.topics
         }
@@ -102,7 +104,9 @@ class BagPlayerNode(BuildmpcNode):
             return
         due_ns = None
         if self.rate > 0:
-            due_ns = self._bag_first_ns + int((time.monotonic() - self._wall_start) * self.rate * 1e9)
+            due_ns = self._bag_first_ns + int(
+                (time.monotonic() - self._wall_start) * self.rate * 1e9
+            )
         for _ in range(_BATCH):
             if self._pending is None:
                 if not self.loop:

@@ -8,7 +8,8 @@ from pathlib import Path
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "bag", help="inspect, export, repair bags; build training sets; replay checks",
+        "bag",
+        help="inspect, export, repair bags; build training sets; replay checks",
         description="Tools for rosbag2-layout MCAP bags (metadata.yaml + .mcap).",
     )
     verbs = parser.add_subparsers(title="verbs", metavar="VERB")
@@ -42,12 +43,20 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="replay a closed-loop bag into a fresh controller and compare its outputs",
     )
     replay.add_argument("bag", type=Path, help="bag folder of a closed-loop run")
-    replay.add_argument("--controller", choices=("auto", "hysteresis", "mpc"), default="auto",
-                        help="controller to start (default: the one the bag recorded)")
+    replay.add_argument(
+        "--controller",
+        choices=("auto", "hysteresis", "mpc"),
+        default="auto",
+        help="controller to start (default: the one the bag recorded)",
+    )
     replay.add_argument("--model", type=Path, help="model file for the mpc controller")
     replay.add_argument("--config", type=Path, help="params file (default: from the bag)")
-    replay.add_argument("--tolerance", type=float, default=1e-4,
-                        help="largest accepted duty difference for optimisers")
+    replay.add_argument(
+        "--tolerance",
+        type=float,
+        default=1e-4,
+        help="largest accepted duty difference for optimisers",
+    )
     replay.set_defaults(handler=_replay_check)
 
 
@@ -86,7 +95,10 @@ def _replay_check(args: argparse.Namespace) -> int:
     from buildmpc_ros.tools.replay import replay_check
 
     report = replay_check(
-        args.bag, controller=args.controller, model=args.model, config=args.config,
+        args.bag,
+        controller=args.controller,
+        model=args.model,
+        config=args.config,
         tolerance=args.tolerance,
     )
     print(report)

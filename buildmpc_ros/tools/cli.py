@@ -18,6 +18,7 @@ from buildmpc_ros import __version__
 #: Subcommand modules, in the order ``--help`` lists them.
 SUBCOMMAND_MODULES = (
     "buildmpc_ros.tools.run",
+    "buildmpc_ros.tools.config_cmd",
     "buildmpc_ros.tools.bag",
     "buildmpc_ros.tools.train",
     "buildmpc_ros.tools.study",

@@ -118,6 +118,17 @@ def _shared_overrides(options: LoopOptions) -> dict[str, Any]:
     return _merge(shared, options.extra)
 
 
+def _drain(graph: InProcessGraph, recorder: BagRecorderNode, quiet_s: float = 0.3) -> None:
+    """Spin until the recorder has had nothing new for ``quiet_s``: the last answers of the
+    loop are still in flight when the plant stops."""
+    deadline = time.monotonic() + 10.0
+    count, since = recorder.writer.message_count, time.monotonic()
+    while time.monotonic() - since < quiet_s and time.monotonic() < deadline:
+        graph.spin_once(0.02)
+        if recorder.writer.message_count != count:
+            count, since = recorder.writer.message_count, time.monotonic()
+
+
 def run_loop(options: LoopOptions, progress: Any = None) -> LoopResult:
     """Run the closed loop until the plant's duration has passed.
 
@@ -164,8 +175,9 @@ def run_loop(options: LoopOptions, progress: Any = None) -> LoopResult:
             graph.add_node(
                 HysteresisControllerNode, params_file=options.config, parameters=controller_params
             )
+        recorder = None
         if options.output is not None:
-            graph.add_node(
+            recorder = graph.add_node(
                 BagRecorderNode,
                 params_file=options.config,
                 parameters=_merge(shared, {"recorder": {"output": str(options.output)}}),
@@ -180,6 +192,8 @@ def run_loop(options: LoopOptions, progress: Any = None) -> LoopResult:
                 progress(plant.time_s - start_s, total_s)
         if progress is not None:
             progress(total_s, total_s)
+        if recorder is not None:
+            _drain(graph, recorder)
         lost = plant.lost_commands
     return LoopResult(
         sim_s=total_s,

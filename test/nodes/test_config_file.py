@@ -39,3 +39,11 @@ def test_invalid_values_name_the_parameter(change, parameter):
     params.update(change)
     with pytest.raises(ValueError, match=parameter.replace(".", r"\.")):
         LoopConfig.from_dict(params)
+
+
+def test_committed_file_is_what_buildmpc_config_writes(tmp_path):
+    from buildmpc_ros.tools.cli import main
+
+    out = tmp_path / "params.yaml"
+    assert main(["config", "--output", str(out)]) == 0
+    assert out.read_text() == CONFIG.read_text()
