@@ -101,8 +101,12 @@ def simulate(
     forecaster = WeatherForecaster(weather, config.horizon_steps, config.step_s, forecast_error)
     driver = PwmDriver(rooms, PwmConfig(period_s=config.step_s, raw_step_s=config.raw_step_s))
     history = DatasetBuilder(
-        rooms, config.step_s, building.neighbours(), building.latitude_deg,
-        building.longitude_deg, building.altitude_m,
+        rooms,
+        config.step_s,
+        building.neighbours(),
+        building.latitude_deg,
+        building.longitude_deg,
+        building.altitude_m,
     )
     end_s = start_s + days * 86400.0
     step = None
@@ -151,10 +155,14 @@ def simulate(
             forecast_ambient, forecast_ghi = forecaster.forecast(time_s)
             # hysteresis_controller / mpc_node: the mode of the last meter sample before t
             context = ControlContext(
-                time_s=time_s, temperature_c=temperature,
+                time_s=time_s,
+                temperature_c=temperature,
                 mode=previous_meter_mode,
-                history=history, forecast_ambient_c=forecast_ambient,
-                forecast_ghi_w_m2=forecast_ghi, supply_c=last_supply, plant=plant,
+                history=history,
+                forecast_ambient_c=forecast_ambient,
+                forecast_ghi_w_m2=forecast_ghi,
+                supply_c=last_supply,
+                plant=plant,
             )
             duty = np.asarray(controller.decide(context), dtype=float)
             commanded.append(duty)

@@ -150,7 +150,13 @@ class Dataset:
         )
 
     ARRAY_FIELDS = (
-        "time_s", "temperature_c", "ambient_c", "ghi_w_m2", "energy_j", "duty", "supply_c",
+        "time_s",
+        "temperature_c",
+        "ambient_c",
+        "ghi_w_m2",
+        "energy_j",
+        "duty",
+        "supply_c",
         "mode",
     )
 
