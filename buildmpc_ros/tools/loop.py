@@ -3,10 +3,15 @@ controller, valve driver and recorder, talking over real topics in lock step on 
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
+from rclpy.task import Future
 
 from buildmpc_ros.core.config import LoopConfig, parse_time
 from buildmpc_ros.nodes.bag_recorder import BagRecorderNode
@@ -23,12 +28,15 @@ SEASONS = ("auto", "heating", "cooling")
 
 
 def default_config_file() -> Path:
-    """The packaged default building (config/apartment.yaml)."""
+    """The packaged default building (``share/buildmpc_ros/config/apartment.yaml``)."""
     from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
+    installed = Path(sys.prefix) / "share" / "buildmpc_ros" / "config" / "apartment.yaml"
+    if installed.is_file():
+        return installed
     try:
         return Path(get_package_share_directory("buildmpc_ros")) / "config" / "apartment.yaml"
-    except (PackageNotFoundError, ValueError, KeyError):
+    except (PackageNotFoundError, OSError, ValueError, KeyError):
         return Path(__file__).resolve().parents[2] / "config" / "apartment.yaml"
 
 
@@ -184,12 +192,17 @@ def run_loop(options: LoopOptions, progress: Any = None) -> LoopResult:
             )
         start_s = plant.time_s
         total_s = plant.end_s - start_s
-        last_report = start_s
-        while not plant.finished:
-            graph.spin_once(0.05)
-            if progress is not None and plant.time_s - last_report >= 3600.0:
-                last_report = plant.time_s
+        finished = Future()
+
+        def check() -> None:  # on a wall-time timer, so the executor spins without returning
+            if progress is not None:
                 progress(plant.time_s - start_s, total_s)
+            if plant.finished:
+                finished.set_result(True)
+
+        timer = plant.create_timer(0.2, check, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        graph.executor.spin_until_future_complete(finished)
+        plant.destroy_timer(timer)
         if progress is not None:
             progress(total_s, total_s)
         if recorder is not None:

@@ -1,0 +1,595 @@
+"""Random forest with linear regression leaves (the paper's RF model; Smarra et al. 2018).
+
+For every room i and horizon step k = 1..N_max a separate model
+
+    ΔT_k = y_k - y_0 = h_{g(X_d)}(X_c)
+
+is built in two stages: a random forest ``g`` (scikit-learn) partitions the *uncontrollable*
+inputs ``X_d`` into leaves; in every leaf of every tree a linear regression ``h`` maps the
+*controllable* inputs ``X_c`` to the target. The prediction for given ``X_d`` is the average
+over the trees of each tree's leaf regression, so it is affine in ``X_c`` and
+:meth:`ForestModel.affine` is exact.
+
+Only *measured* outputs enter ``X_d`` (never predicted ones), so the MPC problem stays a QP:
+
+``X_d`` of step k (names in :meth:`ForestModel.disturbance_feature_names`)
+    lags of the temperature change ``y_{-l} - y_{-l-1}`` (l < ``lags``), lags of the
+    neighbour-minus-room temperature difference (rooms with measured neighbours), the room
+    temperature ``y_0``, the ambient temperature of the last step, the mean ambient
+    temperature of steps 0..k-1 and that of step k-1, the mean GHI and vertical irradiance of
+    steps 0..k-1, the vertical irradiance of step k-1, the GHI of the last step, the local
+    solar time of day at now and at the end of step k (sin/cos) and the time of year (sin/cos).
+    The forecast enters through means over the predicted span, so the number of features does
+    not grow with k.
+``X_c`` of step k
+    the actuator inputs ``u_0..u_{k-1}`` of the planned steps, the inputs
+    ``u_{-1}..u_{-input_lags}`` of the past steps (known constants in the MPC) and a constant.
+
+Leaf regressions are least squares with a small ridge ``ridge * samples`` on the input
+coefficients (not on the constant), which resolves rank deficiency (e.g. a leaf in which a
+valve never opened gets a zero gain). They are solved from per-leaf normal equations
+accumulated for all leaves at once.
+
+After fitting, every tree is kept only as arrays (children, split feature, threshold, leaf
+coefficients); prediction traverses those arrays with NumPy, so a model loaded from a file
+predicts bit-identically to the fitted one. The traversal compares inputs cast to float32, as
+scikit-learn does.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from buildmpc_ros.core.models.base import (
+    DynamicsModel,
+    FitReport,
+    require_array,
+    require_int,
+)
+from buildmpc_ros.core.models.features import (
+    Timeline,
+    data_timelines,
+    neighbour_matrix,
+    run_lengths,
+    time_of_day_features,
+    time_of_year_features,
+)
+from buildmpc_ros.core.types import AffinePrediction, Dataset, Forecast
+
+MAX_HORIZON = 200
+MAX_LAGS = 48
+
+
+@dataclass
+class TreeArrays:
+    """The trees of one forest as flat arrays (all trees' nodes concatenated).
+
+    Attributes
+    ----------
+    left, right : (M,) int arrays
+        Global index of the children; a leaf points to itself.
+    feature : (M,) int array
+        Split feature (0 for a leaf).
+    threshold : (M,) float array
+        Go left when ``float32(x[feature]) <= threshold``.
+    roots : (T,) int array
+        Root node of each tree.
+    leaf_index : (M,) int array
+        Row of ``leaf_coef`` of each leaf, -1 for split nodes.
+    leaf_coef : (L, p) array
+        Coefficients of each leaf's regression on ``X_c``.
+    depth : int
+        Largest depth of a tree.
+    """
+
+    left: np.ndarray
+    right: np.ndarray
+    feature: np.ndarray
+    threshold: np.ndarray
+    roots: np.ndarray
+    leaf_index: np.ndarray
+    leaf_coef: np.ndarray
+    depth: int
+
+    @property
+    def trees(self) -> int:
+        return int(self.roots.shape[0])
+
+    def leaves(self, x_d: np.ndarray) -> np.ndarray:
+        """(B, T) global leaf node of each sample in each tree, for ``x_d`` (B, F)."""
+        x = np.asarray(x_d, dtype=float).astype(np.float32).astype(np.float64)
+        rows = np.arange(x.shape[0])[:, None]
+        node = np.broadcast_to(self.roots[None], (x.shape[0], self.trees)).copy()
+        for _ in range(self.depth):
+            go_left = x[rows, self.feature[node]] <= self.threshold[node]
+            node = np.where(go_left, self.left[node], self.right[node])
+        return node
+
+    def mean_coef(self, x_d: np.ndarray) -> np.ndarray:
+        """(B, p) tree-averaged leaf coefficients for ``x_d`` (B, F)."""
+        leaf_rows = self.leaf_index[self.leaves(x_d)]
+        return self.leaf_coef[leaf_rows].mean(axis=1)
+
+    def to_arrays(self, prefix: str) -> dict[str, np.ndarray]:
+        return {
+            f"{prefix}.left": self.left,
+            f"{prefix}.right": self.right,
+            f"{prefix}.feature": self.feature,
+            f"{prefix}.threshold": self.threshold,
+            f"{prefix}.roots": self.roots,
+            f"{prefix}.leaf_index": self.leaf_index,
+            f"{prefix}.leaf_coef": self.leaf_coef,
+        }
+
+    @classmethod
+    def from_arrays(
+        cls, arrays: dict[str, np.ndarray], prefix: str, features: int, coefficients: int
+    ) -> TreeArrays:
+        """Rebuild and check the arrays; ``ValueError`` for anything that is not a forest."""
+
+        def vector(name: str, kind: str) -> np.ndarray:
+            key = f"{prefix}.{name}"
+            if key not in arrays:
+                raise ValueError(f"model arrays lack {key!r}")
+            array = np.asarray(arrays[key])
+            if array.ndim != 1:
+                raise ValueError(f"array {key!r} must be 1-D, got shape {array.shape}")
+            return require_array(arrays, key, array.shape, kind)
+
+        left, right = vector("left", "int"), vector("right", "int")
+        feature, threshold = vector("feature", "int"), vector("threshold", "float")
+        roots, leaf_index = vector("roots", "int"), vector("leaf_index", "int")
+        m = left.shape[0]
+        if not (
+            m > 0 and right.shape == feature.shape == threshold.shape == leaf_index.shape == (m,)
+        ):
+            raise ValueError(f"forest {prefix}: node arrays must have one common length")
+        coef_key = f"{prefix}.leaf_coef"
+        if coef_key not in arrays or np.ndim(arrays[coef_key]) != 2:
+            raise ValueError(f"forest {prefix}: leaf_coef must be a 2-D array")
+        leaf_coef = require_array(
+            arrays, coef_key, (np.shape(arrays[coef_key])[0], coefficients), "float"
+        )
+        nodes = np.arange(m)
+        is_leaf = left == nodes
+        if not (np.all((left >= 0) & (left < m)) and np.all((right >= 0) & (right < m))):
+            raise ValueError(f"forest {prefix}: child index out of range")
+        # Children come after their parent (scikit-learn's depth-first numbering): no cycles.
+        if np.any(~is_leaf & ((left <= nodes) | (right <= nodes))) or np.any(
+            is_leaf & (right != nodes)
+        ):
+            raise ValueError(f"forest {prefix}: malformed tree structure")
+        if np.any(~is_leaf & ((feature < 0) | (feature >= features))):
+            raise ValueError(f"forest {prefix}: split feature out of range")
+        if not np.all(np.isfinite(threshold)) or not np.all(np.isfinite(leaf_coef)):
+            raise ValueError(f"forest {prefix}: thresholds and coefficients must be finite")
+        if np.any(is_leaf & ((leaf_index < 0) | (leaf_index >= leaf_coef.shape[0]))):
+            raise ValueError(f"forest {prefix}: leaf without coefficients")
+        if roots.size == 0 or np.any((roots < 0) | (roots >= m)):
+            raise ValueError(f"forest {prefix}: root index out of range")
+        depth = 0
+        level = np.unique(roots)
+        while True:
+            level = level[~is_leaf[level]]
+            if level.size == 0:
+                break
+            depth += 1
+            if depth > m:
+                raise ValueError(f"forest {prefix}: malformed tree structure")
+            level = np.unique(np.concatenate([left[level], right[level]]))
+        feature = np.where(is_leaf, 0, feature)
+        return cls(left, right, feature, threshold, roots, leaf_index, leaf_coef, depth)
+
+
+class ForestModel(DynamicsModel):
+    """Random forest with linear regression leaves, one forest per room and horizon step.
+
+    Parameters
+    ----------
+    room_names : list of str
+    step_s : float
+    horizon_max : int
+        Largest horizon N_max the model predicts (one forest per step, default 14).
+    lags : int
+        Lags of the temperature change and neighbour difference in ``X_d`` (>= 1).
+    input_lags : int
+        Past actuator inputs in ``X_c``.
+    n_trees : int
+        Trees per forest (paper: 200).
+    min_samples_leaf : int
+        Minimum training samples per leaf (paper: 200).
+    max_features : float or int or str or None
+        ``max_features`` of scikit-learn. Default 1/3 of the features per split (Breiman's
+        choice for regression); 1.0 (all features) fits about twice as slowly for a slightly
+        lower error.
+    extra_trees : bool
+        Use ``ExtraTreesRegressor`` instead of ``RandomForestRegressor``.
+    ridge : float
+        Ridge weight per sample on the input coefficients of the leaf regressions
+        (input units squared).
+    n_jobs : int or None
+        Parallel jobs of scikit-learn.
+    seed : int
+        Random state.
+    actuator : {"energy", "valve", "valve_supply"}
+    keep_forests : bool
+        Keep the fitted scikit-learn forests in ``sklearn_forests`` (for inspection; never
+        saved).
+    """
+
+    family = "rf"
+    is_affine = True
+
+    def __init__(
+        self,
+        room_names: list[str],
+        step_s: float,
+        *,
+        horizon_max: int = 14,
+        lags: int = 2,
+        input_lags: int = 1,
+        n_trees: int = 200,
+        min_samples_leaf: int = 200,
+        max_features: float | int | str | None = 1.0 / 3.0,
+        extra_trees: bool = False,
+        ridge: float = 1e-6,
+        n_jobs: int | None = None,
+        seed: int = 0,
+        actuator: str = "energy",
+        keep_forests: bool = False,
+    ) -> None:
+        super().__init__(room_names, step_s, actuator)
+        for name, value, low, high in (
+            ("horizon_max", horizon_max, 1, MAX_HORIZON),
+            ("lags", lags, 1, MAX_LAGS),
+            ("input_lags", input_lags, 0, MAX_LAGS),
+            ("n_trees", n_trees, 1, 100_000),
+            ("min_samples_leaf", min_samples_leaf, 1, 10**9),
+        ):
+            if isinstance(value, bool) or int(value) != value or not low <= value <= high:
+                raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value}")
+        if not (math.isfinite(ridge) and ridge >= 0):
+            raise ValueError(f"ridge must be >= 0, got {ridge}")
+        self.horizon_max = int(horizon_max)
+        self.lags = int(lags)
+        self.input_lags = int(input_lags)
+        self.n_trees = int(n_trees)
+        self.min_samples_leaf = int(min_samples_leaf)
+        self.max_features = max_features
+        self.extra_trees = bool(extra_trees)
+        self.ridge = float(ridge)
+        self.n_jobs = n_jobs
+        self.seed = int(seed)
+        self.keep_forests = bool(keep_forests)
+        # forests[i][k - 1]: the trees of room i, horizon step k.
+        self.forests: list[list[TreeArrays]] = []
+        self.sklearn_forests: list[list[Any]] = []
+
+    @property
+    def lags_required(self) -> int:
+        return max(self.lags, self.input_lags) + 1
+
+    def coefficient_count(self, step: int) -> int:
+        """Length of ``X_c`` for horizon step k (1-based): k + input_lags + 1."""
+        return step + self.input_lags + 1
+
+    def disturbance_feature_names(self, has_neighbour: bool) -> list[str]:
+        """Names of the ``X_d`` columns (the same for every step k)."""
+        names = [f"dT_lag{lag}_k" for lag in range(self.lags)]
+        if has_neighbour:
+            names += [f"neighbour_diff_lag{lag}_k" for lag in range(self.lags)]
+        names += [
+            "room_c",
+            "ambient_last_c",
+            "ambient_mean_c",
+            "ambient_end_c",
+            "ghi_mean_w_m2",
+            "ivert_mean_w_m2",
+            "ivert_end_w_m2",
+            "ghi_last_w_m2",
+            "tod_now_sin",
+            "tod_now_cos",
+            "tod_end_sin",
+            "tod_end_cos",
+            "toy_sin",
+            "toy_cos",
+        ]
+        return names
+
+    # ------------------------------------------------------------------ features
+    def disturbance_features(self, timeline: Timeline, room: int, step: int) -> np.ndarray:
+        """``X_d`` of horizon step ``step`` (1-based) for room index ``room``, (B, F)."""
+        p = timeline.past
+        y = timeline.temperature_c[:, :, room]
+        columns = [y[:, p - lag] - y[:, p - lag - 1] for lag in range(self.lags)]
+        if timeline.has_neighbours[room]:
+            nb = timeline.neighbour_temperature_c[:, :, room]
+            columns += [nb[:, p - lag] - y[:, p - lag] for lag in range(self.lags)]
+        span = slice(p, p + step)
+        end_s = timeline.t0_s + step * self.step_s
+        longitude = timeline.site.longitude_deg
+        columns += [
+            y[:, p],
+            timeline.ambient_c[:, p - 1],
+            timeline.ambient_c[:, span].mean(axis=1),
+            timeline.ambient_c[:, p + step - 1],
+            timeline.ghi_w_m2[:, span].mean(axis=1),
+            timeline.i_vert_w_m2[:, span].mean(axis=1),
+            timeline.i_vert_w_m2[:, p + step - 1],
+            timeline.ghi_w_m2[:, p - 1],
+        ]
+        columns += list(time_of_day_features(timeline.t0_s, longitude).T)
+        columns += list(time_of_day_features(end_s, longitude).T)
+        columns += list(time_of_year_features(timeline.t0_s).T)
+        return np.stack(columns, axis=1)
+
+    def control_features(self, timeline: Timeline, inputs: np.ndarray, room: int, step: int):
+        """``X_c`` of horizon step ``step`` for room index ``room``, (B, step+input_lags+1):
+        planned inputs u_0..u_{k-1}, past inputs u_{-1}..u_{-input_lags}, constant 1."""
+        past = timeline.past_input[:, ::-1, room][:, : self.input_lags]
+        ones = np.ones((timeline.windows, 1))
+        return np.concatenate([inputs[:, :step, room], past, ones], axis=1)
+
+    # ------------------------------------------------------------------ fit
+    def fit(self, data: Dataset) -> FitReport:
+        """Fit the R x N_max forests and their leaf regressions.
+
+        Raises ``ValueError`` when a room and step has fewer valid samples than
+        ``max(min_samples_leaf, coefficients + 1)``.
+        """
+        from sklearn.ensemble import ExtraTreesRegressor, RandomForestRegressor
+
+        start = time.perf_counter()
+        self._adopt_data(data)
+        p_open = self.encoder.fit(data)
+        past = self.past_steps
+        backward, forward = run_lengths(data.time_s, data.step_s)
+        starts = np.flatnonzero((backward >= past) & (forward >= 1))
+        timeline = data_timelines(
+            data,
+            starts,
+            past,
+            self.horizon_max,
+            self.encoder,
+            self.site,
+            self.neighbours,
+            partial=True,
+        )
+        learner = ExtraTreesRegressor if self.extra_trees else RandomForestRegressor
+        forests: list[list[TreeArrays]] = []
+        sklearn_forests: list[list[Any]] = []
+        rows_used: dict[str, int] = {}
+        rmse: dict[str, float] = {}
+        leaves_per_tree: dict[str, list[float]] = {}
+        for i, room in enumerate(self.room_names):
+            room_forests, room_sklearn, room_leaves = [], [], []
+            for step in range(1, self.horizon_max + 1):
+                x_d = self.disturbance_features(timeline, i, step)
+                x_c = self.control_features(timeline, timeline.future_input, i, step)
+                target = timeline.future_temperature_c[:, step - 1, i]
+                target = target - timeline.temperature_c[:, -1, i]
+                ok = (
+                    np.all(np.isfinite(x_d), axis=1)
+                    & np.all(np.isfinite(x_c), axis=1)
+                    & np.isfinite(target)
+                )
+                need = max(self.min_samples_leaf, x_c.shape[1] + 1)
+                if ok.sum() < need:
+                    raise ValueError(
+                        f"need at least {need} rows of consecutive, finite data for room "
+                        f"{room!r}, horizon step {step}, got {int(ok.sum())} rows"
+                    )
+                forest = learner(
+                    n_estimators=self.n_trees,
+                    min_samples_leaf=self.min_samples_leaf,
+                    max_features=self.max_features,
+                    n_jobs=self.n_jobs,
+                    random_state=self.seed + 1000 * i + step,
+                )
+                forest.fit(x_d[ok], target[ok])
+                trees = _leaf_regressions(forest, x_d[ok], x_c[ok], target[ok], self.ridge)
+                room_forests.append(trees)
+                room_leaves.append(float(np.sum(trees.leaf_index >= 0)) / trees.trees)
+                if self.keep_forests:
+                    room_sklearn.append(forest)
+                if step == 1:
+                    rows_used[room] = int(ok.sum())
+                    fitted = np.sum(trees.mean_coef(x_d[ok]) * x_c[ok], axis=1)
+                    rmse[room] = float(np.sqrt(np.mean((fitted - target[ok]) ** 2)))
+            forests.append(room_forests)
+            sklearn_forests.append(room_sklearn)
+            leaves_per_tree[room] = room_leaves
+        self.forests = forests
+        self.sklearn_forests = sklearn_forests if self.keep_forests else []
+        self._fitted = True
+        elapsed = time.perf_counter() - start
+        self.training = self._training_info(data, elapsed)
+        dof = {
+            room: int(round(leaves[0] * self.coefficient_count(1)))
+            for room, leaves in leaves_per_tree.items()
+        }
+        return FitReport(
+            family=self.family,
+            rows_total=len(data),
+            rows_used=rows_used,
+            dof=int(sum(dof.values())),
+            fit_time_s=elapsed,
+            train_rmse_c=rmse,
+            details={
+                "dof_per_room_step1": dof,
+                "leaves_per_tree": leaves_per_tree,
+                "p_open_w": p_open if self.encoder.kind == "energy" else {},
+            },
+        )
+
+    # ------------------------------------------------------------------ prediction
+    def _check_horizon(self, horizon: int) -> None:
+        if horizon > self.horizon_max:
+            raise ValueError(
+                f"horizon {horizon} exceeds the model's horizon_max {self.horizon_max}"
+            )
+
+    def _predict_timeline(self, timeline: Timeline, inputs: np.ndarray) -> np.ndarray:
+        self._check_horizon(timeline.horizon)
+        out = np.zeros((timeline.windows, timeline.horizon, self.rooms))
+        for i in range(self.rooms):
+            for step in range(1, timeline.horizon + 1):
+                coef = self.forests[i][step - 1].mean_coef(
+                    self.disturbance_features(timeline, i, step)
+                )
+                x_c = self.control_features(timeline, inputs, i, step)
+                out[:, step - 1, i] = timeline.temperature_c[:, -1, i] + np.sum(coef * x_c, 1)
+        return out
+
+    def affine(self, history: Dataset, forecast: Forecast) -> AffinePrediction:
+        """Exact affine map of :meth:`predict`: per step, the tree-averaged leaf regression."""
+        timeline = self.timeline(history, forecast)
+        n, r = forecast.horizon, self.rooms
+        self._check_horizon(n)
+        offset = np.zeros((n, r))
+        gain = np.zeros((n, r, n, r))
+        zero = np.zeros((1, n, r))
+        for i in range(r):
+            for step in range(1, n + 1):
+                coef = self.forests[i][step - 1].mean_coef(
+                    self.disturbance_features(timeline, i, step)
+                )[0]
+                x_c = self.control_features(timeline, zero, i, step)[0]
+                offset[step - 1, i] = timeline.temperature_c[0, -1, i] + coef @ x_c
+                gain[step - 1, i, :step, i] = coef[:step] * timeline.future_gain[0, i]
+        return AffinePrediction(offset_c=offset, gain_c=gain)
+
+    # ------------------------------------------------------------------ files
+    def to_arrays(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        self.check_fitted()
+        description = self._common_description()
+        _, has = _has_neighbours(self)
+        description.update(
+            horizon_max=self.horizon_max,
+            lags=self.lags,
+            input_lags=self.input_lags,
+            n_trees=self.n_trees,
+            min_samples_leaf=self.min_samples_leaf,
+            max_features=self.max_features,
+            extra_trees=self.extra_trees,
+            ridge=self.ridge,
+            seed=self.seed,
+            feature_names={
+                room: self.disturbance_feature_names(bool(h))
+                for room, h in zip(self.room_names, has, strict=True)
+            },
+        )
+        arrays = self._common_arrays()
+        for i, room_forests in enumerate(self.forests):
+            for step, trees in enumerate(room_forests, start=1):
+                arrays.update(trees.to_arrays(f"rf.{i}.{step}"))
+        return description, arrays
+
+    @classmethod
+    def from_arrays(cls, description: dict[str, Any], arrays: dict[str, np.ndarray]) -> ForestModel:
+        max_features = description.get("max_features", 1.0)
+        if max_features is not None and not isinstance(max_features, int | float | str):
+            raise ValueError(f"max_features must be a number or a string, got {max_features!r}")
+        model = cls(
+            description["room_names"],
+            description["step_s"],
+            horizon_max=require_int(description, "horizon_max", 1, MAX_HORIZON),
+            lags=require_int(description, "lags", 1, MAX_LAGS),
+            input_lags=require_int(description, "input_lags", 0, MAX_LAGS),
+            n_trees=require_int(description, "n_trees", 1, 100_000),
+            min_samples_leaf=require_int(description, "min_samples_leaf", 1, 10**9),
+            max_features=max_features,
+            extra_trees=bool(description.get("extra_trees", False)),
+            ridge=float(description.get("ridge", 1e-6)),
+            seed=int(description.get("seed", 0)),
+            actuator=description["actuator"],
+        )
+        model._restore_common(description, arrays)
+        _, has = _has_neighbours(model)
+        expected = {
+            room: model.disturbance_feature_names(bool(h))
+            for room, h in zip(model.room_names, has, strict=True)
+        }
+        if description.get("feature_names") != expected:
+            raise ValueError("random forest feature definition does not match the file's")
+        forests = []
+        for i, room in enumerate(model.room_names):
+            features = len(expected[room])
+            forests.append(
+                [
+                    TreeArrays.from_arrays(
+                        arrays, f"rf.{i}.{step}", features, model.coefficient_count(step)
+                    )
+                    for step in range(1, model.horizon_max + 1)
+                ]
+            )
+        model.forests = forests
+        model._fitted = True
+        return model
+
+
+def _has_neighbours(model: DynamicsModel) -> tuple[np.ndarray, np.ndarray]:
+    return neighbour_matrix(model.room_names, model.neighbours)
+
+
+def _leaf_regressions(
+    forest: Any, x_d: np.ndarray, x_c: np.ndarray, target: np.ndarray, ridge: float
+) -> TreeArrays:
+    """Flatten a fitted scikit-learn forest and fit the regression of every leaf."""
+    estimators = forest.estimators_
+    sizes = np.array([e.tree_.node_count for e in estimators])
+    offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    total = int(sizes.sum())
+    left = np.concatenate([e.tree_.children_left for e in estimators]).astype(np.int64)
+    right = np.concatenate([e.tree_.children_right for e in estimators]).astype(np.int64)
+    feature = np.concatenate([e.tree_.feature for e in estimators]).astype(np.int64)
+    threshold = np.concatenate([e.tree_.threshold for e in estimators]).astype(np.float64)
+    owner = np.repeat(offsets, sizes)
+    nodes = np.arange(total)
+    is_leaf = left < 0
+    left = np.where(is_leaf, nodes, left + owner)
+    right = np.where(is_leaf, nodes, right + owner)
+    feature = np.where(is_leaf, 0, feature)
+    threshold = np.where(is_leaf, 0.0, threshold)
+
+    # Leaf of every sample in every tree, as global node ids.
+    leaves = forest.apply(x_d) + offsets[None]
+    n, trees = leaves.shape
+    p = x_c.shape[1]
+    membership = sp.csr_matrix(
+        (np.ones(n * trees), (leaves.ravel(), np.repeat(np.arange(n), trees))),
+        shape=(total, n),
+    )
+    outer = (x_c[:, :, None] * x_c[:, None, :]).reshape(n, p * p)
+    gram = (membership @ outer).reshape(total, p, p)
+    moment = membership @ (x_c * target[:, None])
+    count = np.asarray(membership.sum(axis=1)).ravel()
+    leaf_nodes = np.flatnonzero(is_leaf)
+    penalty = np.ones(p)
+    penalty[-1] = 0.0  # the constant is not shrunk
+    # Every leaf holds at least one row of the full set (its bootstrap samples are rows of
+    # it); the identity term only guards the solve against an empty leaf.
+    system = gram[leaf_nodes] + (ridge * count[leaf_nodes])[:, None, None] * np.diag(penalty)
+    system += np.where(count[leaf_nodes] == 0, 1.0, 0.0)[:, None, None] * np.eye(p)
+    # Tiny absolute ridge keeps the systems regular when ridge = 0 and a column is constant.
+    system += 1e-12 * np.eye(p)
+    coef = np.linalg.solve(system, moment[leaf_nodes][:, :, None])[:, :, 0]
+    leaf_index = np.full(total, -1, dtype=np.int64)
+    leaf_index[leaf_nodes] = np.arange(leaf_nodes.size)
+    depth = int(max(e.tree_.max_depth for e in estimators))
+    return TreeArrays(
+        left=left,
+        right=right,
+        feature=feature,
+        threshold=threshold,
+        roots=offsets.astype(np.int64),
+        leaf_index=leaf_index,
+        leaf_coef=coef,
+        depth=depth,
+    )
