@@ -47,6 +47,10 @@ class ControlContext:
         The weather forecast issued at ``time_s``.
     supply_c : float
         Last supply temperature reported by the heat meter, °C.
+    step_supply_c : float
+        Mean supply temperature over the step that just ended (``RoomEnergy``), °C.
+    step_mode : int
+        Mode during the step that just ended (``RoomEnergy.mode``).
     plant : ThermalPlant
         The plant itself; only the oracle controller may look at it.
     """
@@ -58,6 +62,8 @@ class ControlContext:
     forecast_ambient_c: np.ndarray
     forecast_ghi_w_m2: np.ndarray
     supply_c: float
+    step_supply_c: float
+    step_mode: int
     plant: ThermalPlant
 
 
@@ -139,9 +145,11 @@ def simulate(
             sample = aggregator.close_step(time_s)
             temperature = np.where(np.isfinite(sample.temperature_c), sample.temperature_c, np.nan)
             history.add_room_states(time_s, temperature)
+            step_supply, step_mode = math.nan, MODE_OFF
             if estimator.pending_period_s > 0:
                 energy = estimator.close_step()
                 supply = supply_sum / supply_weight if supply_weight else math.nan
+                step_supply, step_mode = supply, meter_mode
                 valid = energy.period_s >= config.step_s - 1e-6
                 nan = np.full(len(rooms), math.nan)
                 history.add_energy(
@@ -162,6 +170,8 @@ def simulate(
                 forecast_ambient_c=forecast_ambient,
                 forecast_ghi_w_m2=forecast_ghi,
                 supply_c=last_supply,
+                step_supply_c=step_supply,
+                step_mode=step_mode,
                 plant=plant,
             )
             duty = np.asarray(controller.decide(context), dtype=float)
