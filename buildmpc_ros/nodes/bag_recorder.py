@@ -6,7 +6,9 @@ with serialized (raw) messages, and writes them unchanged to ``recorder.output``
 is its header stamp (``recorder.log_time: header``, deterministic in simulation) or its
 reception time on the node clock (``receive``). The bag also carries the building description
 and the loop configuration as an MCAP metadata record named ``buildmpc``. On SIGINT/SIGTERM
-the bag is finalised; a hard kill loses at most the chunk in progress.
+the bag is finalised; the chunk in progress is written out every ``recorder.flush_every_s``
+of wall time, so a hard kill loses at most that much, and ``buildmpc bag repair`` makes the
+rest readable.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ import importlib
 import json
 import struct
 from pathlib import Path
+
+from rclpy.clock import Clock, ClockType
 
 from buildmpc_ros.bags import topics
 from buildmpc_ros.bags.metadata import BagError
@@ -76,6 +80,11 @@ class BagRecorderNode(BuildmpcNode):
                 lambda cdr, topic=topic: self.on_message(topic, cdr),
                 RELIABLE_QOS,
                 raw=True,
+            )
+        flush_every_s = float(recorder.get("flush_every_s", 5.0))
+        if flush_every_s > 0:  # bounds what a hard kill can lose
+            self.create_timer(
+                flush_every_s, self.writer.flush, clock=Clock(clock_type=ClockType.STEADY_TIME)
             )
         self.get_logger().info(f"recording {len(selected)} topics to {output}")
 
