@@ -113,14 +113,14 @@ def replay_check(
             }
             for publisher in publishers.values():
                 ros.spin_until(lambda p=publisher: p.get_subscription_count() > 0, 5.0)
-            for topic, _, log_ns, cdr in bag.messages(available):
+            messages = list(bag.messages(available))
+            for index, (topic, _, log_ns, cdr) in enumerate(messages):
                 publishers[topic].publish(cdr)
                 ros.spin_once(0.0)
-                if topic != topics.ROOM_STATES:
-                    continue
                 instant = log_ns * 1e-9
-                if instant not in recorded_duty:
-                    continue
+                last_of_instant = index + 1 == len(messages) or messages[index + 1][2] > log_ns
+                if not last_of_instant or instant not in recorded_duty:
+                    continue  # answer once every input of the instant is out
                 done = ros.spin_until(
                     lambda t=instant: any(
                         abs(stamp_to_s(m.header.stamp) - t) < 1e-6 for m in answers.messages
