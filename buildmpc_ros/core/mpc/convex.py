@@ -1,0 +1,583 @@
+"""MPC with an input-convex neural network (ICNN) model: a convex-concave procedure on SLSQP.
+
+The model
+---------
+An ICNN model hands the controller ``predict(duty) -> temperature``, a differentiable torch
+function from the (N, R) duty plan to the (N, R) temperatures at the end of each step (history
+and forecast are closed over by the caller). The network is convex and non-decreasing in its
+*signed* actuator input: in heating mode it is fed ``+duty``, so the temperature is convex and
+non-decreasing in the duty; in cooling mode it is fed ``-duty``, so the temperature is convex
+(a convex function of an affine map) and non-increasing in the duty. **In both modes every
+predicted temperature is a convex function of the duty plan**, which is all the solver uses.
+
+Which constraints are convex
+----------------------------
+With ``y`` convex in ``u``:
+
+- the upper comfort bound ``y(u) - eps <= upper_c`` is convex (convex <= affine);
+- the lower comfort bound ``y(u) + eps >= lower_c`` is not (its feasible set is the
+  complement of a convex set in general). This is the paper's remark that the problem is
+  convex only without lower output bounds.
+
+In heating the non-convex lower bound is the one that usually binds (the controller heats to
+stay above it); in cooling the binding bound is the upper one, which is convex, and the lower
+bound is normally slack.
+
+What the solver does (the same in both modes)
+---------------------------------------------
+A convex-concave procedure. Starting from a plan ``u_0`` (the previous solution shifted one
+step, or half the maximum duty), iteration t
+
+1. evaluates ``y(u_t)`` and its exact Jacobian ``J_t`` with torch autograd;
+2. replaces the lower bound by its linearisation ``y(u_t) + J_t (u - u_t) + eps >= lower_c``.
+   For a convex ``y`` the tangent under-estimates ``y`` everywhere, so every plan that
+   satisfies the linearised bound satisfies the true one: the subproblem is a convex *inner*
+   restriction of the MPC problem;
+3. solves that convex subproblem in (u, eps) with SciPy's SLSQP, with the exact cost gradient,
+   the upper bound kept exact (nonlinear, with its exact Jacobian from autograd) and the
+   linearised lower bound as a linear constraint;
+4. re-evaluates the model at the new plan and recomputes the slack from the *true*
+   prediction (so the reported plan is exactly feasible and its cost exact); the plan at the
+   linearisation point is feasible for the next subproblem, so the cost never increases.
+
+It stops when an iteration lowers the cost by less than ``ccp_tol`` (relative), usually after
+two to four iterations. Where no lower bound is finite, the first subproblem is the MPC
+problem itself (convex) and one iteration suffices. The result is a stationary point of the
+MPC problem; when the lower bounds are inactive at it, it is the global optimum.
+
+Practicalities: the cost is divided by ``lambda`` (as in ``qp.py``); SLSQP runs at
+``ftol = 1e-12``, which resolves duties to ~1e-5 where the cost is flat; the model is
+differentiated only at the points SLSQP accepts (trial points of its line search need values
+only), with the faster of two autograd strategies (batched ``jacrev`` or one backward pass per
+output, timed on the first solve); dense linear algebra runs on one BLAS thread, an order of
+magnitude faster than several at this size. Should a model not be convex after all, the
+reported plan is still feasible (the slack is recomputed from the true prediction) but the
+cost may be above the optimum.
+
+:func:`solve_with_cobyla` solves the same problem with SciPy's derivative-free COBYLA on the
+true constraints, as the paper did; it is kept for benchmarks and comparison. SciPy >= 1.16
+runs COBYLA through its Python port of PRIMA, which costs tens of milliseconds per model
+evaluation at N·R ≈ 36 and needs hundreds to thousands of evaluations.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+import torch
+from scipy.optimize import minimize
+from threadpoolctl import threadpool_limits
+
+from buildmpc_ros.core.mpc.problem import (
+    STATUS_FAILED,
+    STATUS_INACCURATE,
+    STATUS_OPTIMAL,
+    STATUS_TIME_LIMIT,
+    MpcProblem,
+    MpcSolution,
+    MpcWeights,
+    clip_duty,
+    evaluate_plan,
+    resolve_weights,
+)
+from buildmpc_ros.core.mpc.qp import shift_plan
+
+__all__ = [
+    "JACOBIAN_METHODS",
+    "ConvexMpcSolver",
+    "fastest_jacobian_method",
+    "TorchPredict",
+    "evaluate_with_jacobian",
+    "solve_with_cobyla",
+]
+
+#: ``predict(duty (N, R) tensor) -> temperature (N, R) tensor``, °C.
+TorchPredict = Callable[[torch.Tensor], torch.Tensor]
+
+
+class _TimeLimitError(Exception):
+    """Raised inside an optimiser's callback when the wall-time budget is spent."""
+
+
+JACOBIAN_METHODS = ("vmap", "loop")
+
+
+def evaluate_with_jacobian(
+    predict: TorchPredict,
+    duty: np.ndarray,
+    dtype: torch.dtype = torch.float64,
+    method: str = "vmap",
+) -> tuple[np.ndarray, np.ndarray]:
+    """Evaluate the model and its exact Jacobian with reverse-mode autograd.
+
+    Parameters
+    ----------
+    predict : callable
+        ``predict(duty (N, R) tensor) -> (N, R) tensor`` of temperatures, °C.
+    duty : (N, R) array
+        Duty plan.
+    dtype : torch.dtype
+        Dtype of the tensor given to ``predict``.
+    method : {"vmap", "loop"}
+        ``"vmap"``: ``torch.func.jacrev``, all backward passes batched (fast for models made
+        of a few large tensor operations); ``"loop"``: ``torch.autograd.functional.jacobian``,
+        one forward pass and one backward pass per output (faster for models that are long
+        sequences of small operations, and works for modules that vmap cannot trace, to
+        which ``"vmap"`` falls back).
+
+    Returns
+    -------
+    temperature_c : (N, R) array
+    jacobian : (N, R, N, R) array
+        ``jacobian[k, i, j, m] = d temperature[k, i] / d duty[j, m]``, K per unit duty.
+    """
+    if method not in JACOBIAN_METHODS:
+        raise ValueError(f"method must be one of {JACOBIAN_METHODS}, got {method!r}")
+    duty = np.asarray(duty, dtype=float)
+    x = torch.as_tensor(duty, dtype=dtype)
+
+    def with_value(u: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        y = predict(u)
+        return y, y.detach()
+
+    jac = None
+    if method == "vmap":
+        try:
+            jac, value = torch.func.jacrev(with_value, has_aux=True)(x)
+        except (RuntimeError, NotImplementedError):
+            # Not functorch-compatible (in-place writes into fresh tensors, .item(), ...).
+            jac = None
+    if jac is None:
+        value = predict(x).detach()
+        jac = torch.autograd.functional.jacobian(predict, x)
+    value_np = value.detach().cpu().numpy().astype(float)
+    jac_np = jac.detach().cpu().numpy().astype(float)
+    if value_np.shape != duty.shape or jac_np.shape != duty.shape + duty.shape:
+        raise ValueError(
+            f"predict must map a {duty.shape} duty plan to {duty.shape} temperatures, "
+            f"got {value_np.shape}"
+        )
+    return value_np, jac_np
+
+
+def fastest_jacobian_method(
+    predict: TorchPredict, duty: np.ndarray, dtype: torch.dtype = torch.float64
+) -> str:
+    """Time both Jacobian methods on ``predict`` at ``duty`` and return the faster one.
+
+    The vmap method is timed on its second call, after torch's one-time set-up.
+    """
+    start = time.perf_counter()
+    evaluate_with_jacobian(predict, duty, dtype, "loop")
+    loop_s = time.perf_counter() - start
+    evaluate_with_jacobian(predict, duty, dtype, "vmap")
+    start = time.perf_counter()
+    evaluate_with_jacobian(predict, duty, dtype, "vmap")
+    vmap_s = time.perf_counter() - start
+    return "vmap" if vmap_s <= loop_s else "loop"
+
+
+def _evaluate(predict: TorchPredict, duty: np.ndarray, dtype: torch.dtype) -> np.ndarray:
+    with torch.no_grad():
+        y = predict(torch.as_tensor(np.asarray(duty, dtype=float), dtype=dtype))
+    value = y.detach().cpu().numpy().astype(float)
+    if value.shape != np.shape(duty):
+        raise ValueError(
+            f"predict must map a {np.shape(duty)} duty plan to {np.shape(duty)} "
+            f"temperatures, got {value.shape}"
+        )
+    return value
+
+
+class ConvexMpcSolver:
+    """Convex-concave procedure with SLSQP subproblems for ICNN models (see module docs).
+
+    Parameters
+    ----------
+    horizon, rooms : int
+        N and R.
+    weights : MpcWeights
+        Default cost weights (a problem's own weights take precedence).
+    time_limit_s : float or None
+        Wall-time budget per solve, s (model evaluations included); None for none.
+    max_ccp_iter : int
+        Maximum number of linearisations.
+    ccp_tol : float
+        Stop when an iteration lowers the cost by less than ``ccp_tol * max(1, cost)``.
+    ftol : float
+        SLSQP's stopping tolerance on the cost (divided by ``lambda``).
+    max_iter : int
+        SLSQP's iteration limit per subproblem.
+    dtype : torch.dtype
+        Dtype of the duty tensor given to the model (float64 keeps the gradients exact to
+        SLSQP's tolerances; a float32 model should convert inside ``predict``).
+    jacobian : {"auto", "vmap", "loop"}
+        How the Jacobian is computed (see :func:`evaluate_with_jacobian`); ``"auto"`` times
+        both on the first solve and keeps the faster for the solver's lifetime.
+    """
+
+    solver_name = "ccp-slsqp"
+
+    def __init__(
+        self,
+        horizon: int,
+        rooms: int,
+        weights: MpcWeights,
+        *,
+        time_limit_s: float | None = None,
+        max_ccp_iter: int = 20,
+        ccp_tol: float = 1e-7,
+        ftol: float = 1e-12,
+        max_iter: int = 500,
+        dtype: torch.dtype = torch.float64,
+        jacobian: str = "auto",
+    ) -> None:
+        if jacobian not in ("auto", *JACOBIAN_METHODS):
+            raise ValueError(f"jacobian must be 'auto', 'vmap' or 'loop', got {jacobian!r}")
+        if horizon < 1 or rooms < 1:
+            raise ValueError(f"horizon and rooms must be >= 1, got {horizon}, {rooms}")
+        if time_limit_s is not None and not time_limit_s > 0:
+            raise ValueError(f"time_limit_s must be positive or None, got {time_limit_s}")
+        if max_ccp_iter < 1 or max_iter < 1:
+            raise ValueError("max_ccp_iter and max_iter must be >= 1")
+        if not (ccp_tol >= 0 and ftol > 0):
+            raise ValueError(f"ccp_tol must be >= 0 and ftol > 0, got {ccp_tol}, {ftol}")
+        if not isinstance(weights, MpcWeights):
+            raise ValueError(f"weights must be MpcWeights, got {type(weights)}")
+        weights.input_weight_per_room(rooms)
+        self.horizon = int(horizon)
+        self.rooms = int(rooms)
+        self.weights = weights
+        self.time_limit_s = time_limit_s
+        self.max_ccp_iter = int(max_ccp_iter)
+        self.ccp_tol = float(ccp_tol)
+        self.ftol = float(ftol)
+        self.max_iter = int(max_iter)
+        self.dtype = dtype
+        self.jacobian = jacobian if jacobian != "auto" else None
+        self._last_duty: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Forget the previous solution (the next solve starts cold)."""
+        self._last_duty = None
+
+    def solve(
+        self,
+        predict: TorchPredict,
+        problem: MpcProblem,
+        warm_start: bool = True,
+        initial_duty: np.ndarray | None = None,
+    ) -> MpcSolution:
+        """Solve one MPC step.
+
+        Parameters
+        ----------
+        predict : callable
+            ``predict(duty (N, R) tensor) -> (N, R) tensor`` °C, convex in the duty.
+        problem : MpcProblem
+            Bounds (N, R) °C, ``duty_max`` (R,), optional weights.
+        warm_start : bool
+            Start from the previous solution shifted one step (if any).
+        initial_duty : (N, R) array, optional
+            Explicit starting plan; takes precedence over the warm start.
+
+        Returns
+        -------
+        MpcSolution
+            ``status`` ``"optimal"`` when the procedure converged with successful
+            subproblems, ``"inaccurate"`` when it improved the plan but a subproblem stopped
+            early or the iteration limit was hit, ``"time_limit"`` when the budget ran out,
+            ``"failed"`` when no improving plan was found or the model returned non-finite
+            values.
+        """
+        # SLSQP's dense linear algebra on a few dozen variables is an order of magnitude
+        # slower when BLAS spreads it over threads; one thread is the fast setting here.
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._solve(predict, problem, warm_start, initial_duty)
+
+    def _solve(
+        self,
+        predict: TorchPredict,
+        problem: MpcProblem,
+        warm_start: bool,
+        initial_duty: np.ndarray | None,
+    ) -> MpcSolution:
+        n, r = self.horizon, self.rooms
+        nr = n * r
+        if (problem.horizon, problem.rooms) != (n, r):
+            raise ValueError(
+                f"problem is for (N, R) = ({problem.horizon}, {problem.rooms}), "
+                f"the solver for ({n}, {r})"
+            )
+        weights = resolve_weights(problem, self.weights)
+        lam = weights.slack_weight
+        rw = np.tile(weights.input_weight_per_room(r), n)
+        start = time.perf_counter()
+        deadline = None if self.time_limit_s is None else start + self.time_limit_s
+
+        if initial_duty is not None:
+            u = np.asarray(initial_duty, dtype=float)
+            if u.shape != (n, r):
+                raise ValueError(f"initial_duty must have shape ({n}, {r}), got {u.shape}")
+        elif warm_start and self._last_duty is not None:
+            u = shift_plan(self._last_duty)
+        else:
+            u = np.repeat(problem.duty_max[None, :] / 2.0, n, axis=0)
+        u = clip_duty(u, problem)
+
+        lower = problem.lower_c.ravel()
+        upper = problem.upper_c.ravel()
+        has_lower, has_upper = np.isfinite(lower), np.isfinite(upper)
+        eye = np.eye(nr)
+        bounds = [(0.0, float(problem.duty_max[i % r])) for i in range(nr)] + [(0.0, None)] * nr
+
+        def cost(x: np.ndarray) -> float:
+            return float(np.dot(rw, x[:nr] ** 2) / lam + np.sum(x[nr:]))
+
+        def cost_grad(x: np.ndarray) -> np.ndarray:
+            return np.concatenate([2.0 * rw * x[:nr] / lam, np.ones(nr)])
+
+        # SLSQP asks for values at trial points and Jacobians at accepted points, separately
+        # and repeatedly at the same point: cache both, and never differentiate for a value.
+        values: dict[bytes, np.ndarray] = {}
+        jacobians: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+        def check_time() -> None:
+            if deadline is not None and time.perf_counter() > deadline:
+                raise _TimeLimitError
+
+        def value(x: np.ndarray) -> np.ndarray:
+            key = x[:nr].tobytes()
+            if key in jacobians:
+                return jacobians[key][0]
+            if key not in values:
+                check_time()
+                values.clear()
+                values[key] = _evaluate(predict, x[:nr].reshape(n, r), self.dtype).ravel()
+            return values[key]
+
+        def model(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            key = x[:nr].tobytes()
+            if key not in jacobians:
+                check_time()
+                plan = x[:nr].reshape(n, r)
+                if self.jacobian is None:
+                    self.jacobian = fastest_jacobian_method(predict, plan, self.dtype)
+                y, jac = evaluate_with_jacobian(predict, plan, self.dtype, self.jacobian)
+                if not (np.all(np.isfinite(y)) and np.all(np.isfinite(jac))):
+                    raise FloatingPointError("model returned non-finite values")
+                jacobians.clear()
+                jacobians[key] = (y.ravel(), jac.reshape(nr, nr))
+            return jacobians[key]
+
+        def upper_fun(x: np.ndarray) -> np.ndarray:
+            return (upper + x[nr:] - value(x))[has_upper]
+
+        def upper_jac(x: np.ndarray) -> np.ndarray:
+            return np.hstack([-model(x)[1], eye])[has_upper]
+
+        iterations = 0
+        texts: list[str] = []
+        status = STATUS_OPTIMAL
+        best_u = u
+        try:
+            y0, jac0 = model(np.concatenate([u.ravel(), np.zeros(nr)]))
+            _, best_obj = evaluate_plan(u, y0.reshape(n, r), problem, weights)
+            lin_u, lin_y, lin_j = u.ravel().copy(), y0, jac0
+            converged, last_success = False, False
+            for _ in range(self.max_ccp_iter):
+                # The slack of the true prediction makes the start feasible for SLSQP.
+                slack0 = np.maximum(0.0, np.maximum(lower - lin_y, lin_y - upper))
+                constraints = []
+                if np.any(has_upper):
+                    constraints.append({"type": "ineq", "fun": upper_fun, "jac": upper_jac})
+                if np.any(has_lower):
+                    a_lo = np.hstack([lin_j, eye])[has_lower]
+                    b_lo = (lin_y - lin_j @ lin_u - lower)[has_lower]
+                    constraints.append(
+                        {
+                            "type": "ineq",
+                            "fun": lambda x, a=a_lo, b=b_lo: a @ x + b,
+                            "jac": lambda x, a=a_lo: a,
+                        }
+                    )
+                result = minimize(
+                    cost,
+                    np.concatenate([lin_u, slack0]),
+                    jac=cost_grad,
+                    method="SLSQP",
+                    bounds=bounds,
+                    constraints=constraints,
+                    options={"ftol": self.ftol, "maxiter": self.max_iter},
+                )
+                iterations += int(result.nit)
+                texts.append(str(result.message))
+                last_success = bool(result.success)
+                cand = clip_duty(result.x[:nr].reshape(n, r), problem)
+                cand_x = np.concatenate([cand.ravel(), np.zeros(nr)])
+                cand_y = value(cand_x)
+                if not np.all(np.isfinite(cand_y)):
+                    raise FloatingPointError("model returned non-finite values")
+                _, cand_obj = evaluate_plan(cand, cand_y.reshape(n, r), problem, weights)
+                if cand_obj >= best_obj:
+                    converged = True  # no descent from the current linearisation point
+                    break
+                improvement = best_obj - cand_obj
+                best_u, best_obj = cand, cand_obj
+                if improvement <= self.ccp_tol * max(1.0, abs(cand_obj)) or not np.any(has_lower):
+                    # Without lower bounds the subproblem was the exact (convex) problem.
+                    converged = True
+                    break
+                lin_u = cand.ravel().copy()
+                lin_y, lin_j = model(cand_x)
+            if not converged:
+                texts.append("convex-concave iteration limit reached")
+            if not (converged and last_success):
+                status = STATUS_INACCURATE
+        except _TimeLimitError:
+            status = STATUS_TIME_LIMIT
+            texts.append("time limit reached")
+        except FloatingPointError as error:
+            status = STATUS_FAILED
+            texts.append(str(error))
+        elapsed = time.perf_counter() - start
+        return self._finish(predict, problem, weights, best_u, status, texts, iterations, elapsed)
+
+    def _finish(
+        self,
+        predict: TorchPredict,
+        problem: MpcProblem,
+        weights: MpcWeights,
+        duty: np.ndarray,
+        status: str,
+        texts: list[str],
+        iterations: int,
+        elapsed: float,
+    ) -> MpcSolution:
+        temperature = _evaluate(predict, duty, self.dtype)
+        if not np.all(np.isfinite(temperature)):
+            status = STATUS_FAILED
+        slack, objective = evaluate_plan(duty, temperature, problem, weights)
+        if status in (STATUS_OPTIMAL, STATUS_INACCURATE):
+            self._last_duty = duty.copy()
+        else:
+            self.reset()
+        return MpcSolution(
+            duty=duty,
+            temperature_c=temperature,
+            slack_k=slack,
+            objective=objective,
+            status=status,
+            status_text="; ".join(texts),
+            iterations=iterations,
+            solve_time_s=elapsed,
+            solver=self.solver_name,
+        )
+
+
+def solve_with_cobyla(
+    predict: TorchPredict,
+    problem: MpcProblem,
+    weights: MpcWeights,
+    *,
+    initial_duty: np.ndarray | None = None,
+    tol: float = 1e-6,
+    max_iter: int = 20_000,
+    rhobeg: float = 0.25,
+    dtype: torch.dtype = torch.float64,
+) -> MpcSolution:
+    """Solve the ICNN MPC problem with SciPy's derivative-free COBYLA (the paper's solver).
+
+    The true (non-linearised) comfort constraints are used; no gradients.
+
+    Parameters
+    ----------
+    predict : callable
+        ``predict(duty (N, R) tensor) -> (N, R) tensor`` °C.
+    problem : MpcProblem
+    weights : MpcWeights
+        Default weights (a problem's own weights take precedence).
+    initial_duty : (N, R) array, optional
+        Starting plan; default half the maximum duty.
+    tol : float
+        COBYLA's final trust-region radius (in unit duty / kelvin).
+    max_iter : int
+        Maximum number of model evaluations.
+    rhobeg : float
+        Initial trust-region radius.
+    dtype : torch.dtype
+        Dtype of the duty tensor given to the model.
+
+    Returns
+    -------
+    MpcSolution
+        ``"optimal"`` when COBYLA reports success, ``"inaccurate"`` when it stops otherwise
+        with a finite plan, ``"failed"`` when the model returns non-finite values.
+    """
+    n, r = problem.horizon, problem.rooms
+    nr = n * r
+    weights = resolve_weights(problem, weights)
+    lam = weights.slack_weight
+    rw = np.tile(weights.input_weight_per_room(r), n)
+    lower = problem.lower_c.ravel()
+    upper = problem.upper_c.ravel()
+    has_lower, has_upper = np.isfinite(lower), np.isfinite(upper)
+    if initial_duty is None:
+        u0 = np.repeat(problem.duty_max[None, :] / 2.0, n, axis=0)
+    else:
+        u0 = np.asarray(initial_duty, dtype=float)
+        if u0.shape != (n, r):
+            raise ValueError(f"initial_duty must have shape ({n}, {r}), got {u0.shape}")
+    u0 = clip_duty(u0, problem)
+    start = time.perf_counter()
+    y0 = _evaluate(predict, u0, dtype)
+    slack0, _ = evaluate_plan(u0, y0, problem, weights)
+    cache: dict[bytes, np.ndarray] = {}
+
+    def model(x: np.ndarray) -> np.ndarray:
+        key = x[:nr].tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = _evaluate(predict, x[:nr].reshape(n, r), dtype).ravel()
+        return cache[key]
+
+    def constraints(x: np.ndarray) -> np.ndarray:
+        y, eps = model(x), x[nr:]
+        return np.concatenate([(y + eps - lower)[has_lower], (upper + eps - y)[has_upper]])
+
+    bounds = [(0.0, float(problem.duty_max[i % r])) for i in range(nr)] + [(0.0, None)] * nr
+    status = STATUS_OPTIMAL
+    try:
+        with threadpool_limits(limits=1, user_api="blas"):
+            result = minimize(
+                lambda x: float(np.dot(rw, x[:nr] ** 2) / lam + np.sum(x[nr:])),
+                np.concatenate([u0.ravel(), slack0.ravel()]),
+                method="COBYLA",
+                bounds=bounds,
+                constraints=[{"type": "ineq", "fun": constraints}],
+                options={"tol": tol, "maxiter": max_iter, "rhobeg": rhobeg},
+            )
+        duty = clip_duty(result.x[:nr].reshape(n, r), problem)
+        text = str(result.message)
+        iterations = int(getattr(result, "nfev", 0))
+        if not result.success:
+            status = STATUS_INACCURATE
+    except FloatingPointError as error:  # pragma: no cover - depends on the model
+        duty, text, iterations, status = u0, str(error), 0, STATUS_FAILED
+    temperature = _evaluate(predict, duty, dtype)
+    if not np.all(np.isfinite(temperature)):
+        status = STATUS_FAILED
+    slack, objective = evaluate_plan(duty, temperature, problem, weights)
+    return MpcSolution(
+        duty=duty,
+        temperature_c=temperature,
+        slack_k=slack,
+        objective=objective,
+        status=status,
+        status_text=text,
+        iterations=iterations,
+        solve_time_s=time.perf_counter() - start,
+        solver="cobyla",
+    )
