@@ -54,9 +54,9 @@ def plot_run(
 ) -> Path:
     """A figure like the paper's experiment figures, as PNG.
 
-    Panels: (a) room temperatures with the comfort bounds (or ``limits``, e.g. the
-    hysteresis band), (b) relative control input (valve duty), (c) ambient temperature,
-    (d) global horizontal irradiance.
+    Panels: (a) room temperatures with the comfort bounds (dashed) and, if given, ``limits``
+    (dotted: e.g. the hysteresis band, as in the paper's baseline figure), (b) relative
+    control input (valve duty), (c) ambient temperature, (d) global horizontal irradiance.
     """
     import matplotlib
 
@@ -65,7 +65,7 @@ def plot_run(
     import matplotlib.pyplot as plt
 
     when = (data.time_s * 1e3).astype("datetime64[ms]")
-    lower, upper = limits if limits is not None else comfort_bounds(data, comfort)[:2]
+    lower, upper = comfort_bounds(data, comfort)
     figure, axes = plt.subplots(4, 1, figsize=(11, 9), sharex=True, height_ratios=[3, 2, 1.3, 1.3])
     for index, room in enumerate(data.room_names):
         axes[0].plot(when, data.temperature_c[:, index], lw=1.2, label=room)
@@ -74,6 +74,9 @@ def plot_run(
     upper_line = upper[:, 0] if upper.ndim == 2 else upper
     axes[0].step(when, lower_line, "k--", where="post", lw=0.9, label="bounds")
     axes[0].step(when, upper_line, "k--", where="post", lw=0.9)
+    if limits is not None:
+        axes[0].step(when, limits[0], ":", color="0.35", where="post", lw=1.1, label="hysteresis")
+        axes[0].step(when, limits[1], ":", color="0.35", where="post", lw=1.1)
     axes[0].set_ylabel("(a) room temperature [°C]")
     axes[0].legend(loc="upper right", ncol=4, fontsize=8)
     axes[1].set_ylabel("(b) relative input [-]")
@@ -82,7 +85,10 @@ def plot_run(
     axes[2].set_ylabel("(c) ambient [°C]")
     axes[3].plot(when, data.ghi_w_m2, color="tab:orange", lw=1.0)
     axes[3].set_ylabel("(d) GHI [W/m²]")
-    axes[3].xaxis.set_major_formatter(mdates.DateFormatter("%m-%d"))
+    locator = mdates.AutoDateLocator(minticks=4, maxticks=10)
+    axes[3].xaxis.set_major_locator(locator)
+    axes[3].xaxis.set_major_formatter(mdates.ConciseDateFormatter(locator))
+    axes[3].set_xlabel("time (UTC)")
     for axis in axes:
         axis.grid(alpha=0.3)
     axes[0].set_title(title)
