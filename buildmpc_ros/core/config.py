@@ -81,12 +81,19 @@ class LoopConfig:
         if unknown:
             raise ValueError(f"unknown parameters control.{sorted(unknown)[0]}")
         kwargs: dict[str, Any] = {}
-        if "building" in params:
-            kwargs["building"] = BuildingConfig.from_dict(params["building"])
-        if "comfort" in params:
-            kwargs["comfort"] = ComfortSchedule.from_dict(params["comfort"])
-        if "setpoint" in params:
-            kwargs["setpoint"] = OccupantSetpoint.from_dict(params["setpoint"])
+        for section, parse in (
+            ("building", BuildingConfig.from_dict),
+            ("comfort", ComfortSchedule.from_dict),
+            ("setpoint", OccupantSetpoint.from_dict),
+        ):
+            if section in params:
+                try:
+                    kwargs[section] = parse(params[section])
+                except (ValueError, TypeError) as error:
+                    text = str(error)
+                    raise ValueError(
+                        text if text.startswith(section) else f"{section}: {text}"
+                    ) from None
         if "step_s" in control:
             kwargs["step_s"] = _number("control.step_s", control["step_s"])
         if "horizon_steps" in control:

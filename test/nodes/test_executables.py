@@ -157,11 +157,15 @@ def test_ros2_run_starts_publishes_and_stops_on_sigint(ros, exe, tmp_path):
 
 
 def test_invalid_params_file_gives_one_line_error_and_nonzero_exit(tmp_path):
+    import yaml
+
+    from buildmpc_ros.tools.config_cmd import default_params_document
+
+    document = default_params_document()
+    rooms = document["/**"]["ros__parameters"]["building"]["rooms"]
+    rooms["bedroom_1"]["design_mass_flow_kg_s"] = -0.1
     bad = tmp_path / "bad.yaml"
-    bad.write_text(
-        "/**:\n  ros__parameters:\n    building:\n      rooms:\n        bedroom_1:\n"
-        "          design_mass_flow_kg_s: -0.1\n"
-    )
+    bad.write_text(yaml.safe_dump(document))
     path = Path(get_package_prefix("buildmpc_ros")) / "lib" / "buildmpc_ros" / "sensor_node"
     result = subprocess.run(
         [str(path), "--ros-args", "--params-file", str(bad)],
