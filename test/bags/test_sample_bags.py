@@ -29,6 +29,8 @@ def _plain(value):
             for name in fields
             if not name.startswith("__") and name != "_check_fields" and not name.isupper()
         }
+    if isinstance(value, (bytes, bytearray)):  # uint8[] as mcap_ros2 decodes it
+        return list(value)
     if hasattr(value, "tolist"):
         return value.tolist()
     if isinstance(value, (list, tuple)):
