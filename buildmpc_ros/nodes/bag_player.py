@@ -10,14 +10,12 @@ was recorded with. The node exits when the bag has been played (unless ``loop``)
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.qos import (
     QoSDurabilityPolicy,
     QoSHistoryPolicy,
@@ -29,7 +27,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from buildmpc_ros.bags import topics
 from buildmpc_ros.bags.reader import BagReader
 from buildmpc_ros.nodes.bag_recorder import message_class
-from buildmpc_ros.nodes.base import BuildmpcNode, ConfigError, s_to_stamp
+from buildmpc_ros.nodes.base import BuildmpcNode, ConfigError, run_node, s_to_stamp
 
 #: Messages published per timer tick in lock-step mode before the executor runs again.
 _BATCH = 50
@@ -135,23 +133,4 @@ class BagPlayerNode(BuildmpcNode):
 
 
 def main(args=None) -> int:
-    try:
-        rclpy.init(args=args)
-    except Exception as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    node = None
-    try:
-        node = BagPlayerNode()
-        while rclpy.ok() and not node.done:
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except ConfigError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(BagPlayerNode, args, done=lambda node: node.done)

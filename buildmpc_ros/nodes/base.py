@@ -81,10 +81,15 @@ def s_to_stamp(time_s: float) -> Any:
     return Time(nanoseconds=int(round(time_s * 1e9))).to_msg()
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down; return the exit code.
+def run_node(
+    factory: Callable[[], Node],
+    args: Sequence[str] | None = None,
+    done: Callable[[Any], bool] | None = None,
+) -> int:
+    """Init rclpy, build the node, spin until SIGINT/SIGTERM (or ``done(node)``), shut down.
 
-    A configuration error is reported in one line on stderr with exit code 2, no traceback.
+    Returns the exit code. A configuration error is reported in one line on stderr with exit
+    code 2, no traceback.
     """
     try:
         rclpy.init(args=args)
@@ -94,7 +99,11 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     node = None
     try:
         node = factory()
-        rclpy.spin(node)
+        if done is None:
+            rclpy.spin(node)
+        else:
+            while rclpy.ok() and not done(node):
+                rclpy.spin_once(node, timeout_sec=0.1)
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -79,6 +79,21 @@ def forecast_at(
     )
 
 
+def make_controller(config: LoopConfig, settings: MpcSettings, predictor: Any) -> MpcController:
+    """The MPC controller of ``config``'s rooms, horizon and step with ``settings``."""
+    return MpcController(
+        config.room_names,
+        ControllerConfig(
+            horizon=config.horizon_steps,
+            step_s=config.step_s,
+            weights=MpcWeights(settings.input_weight, settings.slack_weight),
+            time_limit_s=settings.time_limit_s,
+            max_input_age_s=settings.max_input_age_s,
+        ),
+        predictor,
+    )
+
+
 class MpcPolicy:
     """MPC with a data-driven model (ARMAX, RF → QP; ICNN → convex NLP).
 
@@ -104,17 +119,7 @@ class MpcPolicy:
         self.model = model
         self.settings = settings
         self.name = f"mpc_{model.family}"
-        self.controller = MpcController(
-            config.room_names,
-            ControllerConfig(
-                horizon=config.horizon_steps,
-                step_s=config.step_s,
-                weights=MpcWeights(settings.input_weight, settings.slack_weight),
-                time_limit_s=settings.time_limit_s,
-                max_input_age_s=settings.max_input_age_s,
-            ),
-            self.predict,
-        )
+        self.controller = make_controller(config, settings, self.predict)
         self.last_decision: ControlDecision | None = None
         self.last_problem: MpcProblem | None = None
 
@@ -166,17 +171,7 @@ class OraclePolicy:
 
     def __init__(self, config: LoopConfig, settings: MpcSettings) -> None:
         self.config = config
-        self.controller = MpcController(
-            config.room_names,
-            ControllerConfig(
-                horizon=config.horizon_steps,
-                step_s=config.step_s,
-                weights=MpcWeights(settings.input_weight, settings.slack_weight),
-                time_limit_s=settings.time_limit_s,
-                max_input_age_s=settings.max_input_age_s,
-            ),
-            self._predict,
-        )
+        self.controller = make_controller(config, settings, self._predict)
         self._plant = None
         self.last_decision: ControlDecision | None = None
 
