@@ -80,3 +80,21 @@ def test_metadata_passes_rosbags_checks(bag):
         assert reader.message_count > 0
         for connection in reader.connections:
             assert connection.ext.offered_qos_profiles, connection.topic
+
+
+def test_sample_mpc_bag_replays_to_the_same_duty_cycles(capsys):
+    from buildmpc_ros.tools.cli import main
+
+    root = Path(__file__).resolve().parents[2] / "bags"
+    code = main(
+        [
+            "bag",
+            "replay-check",
+            str(root / "sample_mpc_armax_1d"),
+            "--model",
+            str(root / "models" / "armax_apartment.npz"),
+        ]
+    )
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "48 compared, 0 without an answer" in out
