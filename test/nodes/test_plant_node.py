@@ -49,5 +49,5 @@ def test_wall_time_mode_advances_on_its_own(ros):
     )
     ros.wait_for(meters, count=6, timeout_s=10.0)
     stamps = [stamp_to_s(m.header.stamp) for m in meters.messages]
-    assert all(b - a == 60.0 for a, b in zip(stamps, stamps[1:]))
+    assert all(b - a == 60.0 for a, b in zip(stamps, stamps[1:], strict=False))
     assert all(m.valid for m in meters.messages[1:])
