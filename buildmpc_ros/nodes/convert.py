@@ -53,7 +53,12 @@ def room_states_msg(sample: RoomStateSample, rooms: list[str], period_s: float) 
 
 
 def room_states_from_msg(message: RoomStates, rooms: list[str]) -> tuple[float, np.ndarray]:
-    """(time_s, temperature_c (R,)) with NaN for rooms whose quality is not usable."""
+    """(time_s, temperature_c (R,)) in the configured room order.
+
+    Non-finite temperatures (rooms never measured, flagged MISSING) become NaN; the held
+    values of STALE or FROZEN rooms are passed on as the sensor node published them (their
+    quality flags stay in the message for whoever wants to gate on them).
+    """
     order = room_order(message.room_names, rooms, "RoomStates")
     count = len(message.room_names)
     temperature = vector(message.temperature_c, count, "RoomStates.temperature_c", finite=False)
