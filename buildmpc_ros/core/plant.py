@@ -375,6 +375,7 @@ class ThermalPlant:
             raise ValueError(f"initial_temperature_c must be finite, got {initial_temperature_c}")
         self._x = np.full(self.network.n_x, float(initial_temperature_c))
         self._chunk = self._build_chunk(0)
+        self._solar_gain_factor: float | np.ndarray = 1.0
 
     # ----------------------------------------------------------------- properties
     @property
@@ -404,6 +405,27 @@ class ThermalPlant:
     def supply_c(self) -> float:
         """Supply temperature of the next step, °C."""
         return float(self._chunk.w[self._steps - self._chunk.first, _W_SUP])
+
+    @property
+    def solar_gain_factor(self) -> float | np.ndarray:
+        """Multiplier on the solar gains of the next steps: a float, or (R,) per room; 1.0 normally.
+
+        Stands for blinds opened (or closed) against the schedule the gains assume; the
+        oracle prediction does not know about it.
+        """
+        return self._solar_gain_factor
+
+    @solar_gain_factor.setter
+    def solar_gain_factor(self, factor: float | np.ndarray) -> None:
+        value = np.asarray(factor, dtype=float)
+        R = self.network.rooms
+        if value.shape not in ((), (R,)):
+            raise ValueError(
+                f"solar_gain_factor must be a float or shape ({R},), got {value.shape}"
+            )
+        if not (np.all(np.isfinite(value)) and np.all(value >= 0.0)):
+            raise ValueError(f"solar_gain_factor must be finite and >= 0, got {factor}")
+        self._solar_gain_factor = float(value) if value.shape == () else value.copy()
 
     def measure(self) -> np.ndarray:
         """Read the room temperature sensors now (noise, quantisation), (R,) °C.
@@ -461,6 +483,10 @@ class ThermalPlant:
         buf = self._buffer
         buf[:nx] = self._x
         w = chunk.w[k]
+        factor = self._solar_gain_factor
+        if not (isinstance(factor, float) and factor == 1.0):
+            w = w.copy()
+            w[_W_ROOM : _W_ROOM + R] *= factor
         buf[nx:] = w
         out = matrix @ buf
         # The state and the flows are handed out as views: read-only keeps them intact.

@@ -7,6 +7,11 @@ controller decides; the PWM driver commands the valves for t; the plant advances
 core objects with the same parameters are used as in the nodes, so a run gives the same data
 set as the graph does (a test checks this), minutes of wall time for a year of sim time. The
 long studies (sample efficiency, comparisons) use it.
+
+With a :class:`~buildmpc_ros.core.faults.FaultScenario` (``faults=``) the faults are injected
+where they happen in the graph (see :mod:`buildmpc_ros.core.faults`) and the result carries a
+:class:`~buildmpc_ros.core.faults.FaultRecord`; without one the loop runs the code it always
+did.
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -27,6 +32,9 @@ from buildmpc_ros.core.pwm import PwmConfig, PwmDriver
 from buildmpc_ros.core.sensing import RoomStateAggregator
 from buildmpc_ros.core.types import MODE_OFF, Dataset
 from buildmpc_ros.core.weather import WeatherSeries, default_weather
+
+if TYPE_CHECKING:
+    from buildmpc_ros.core.faults import FaultRecord, FaultScenario
 
 
 @dataclass
@@ -80,6 +88,7 @@ class SimulationResult:
     duty_commanded: np.ndarray  # (K, R) duty cycles the controller asked for
     decisions: list[dict]  # per control instant: whatever the controller reports
     true_energy_j: np.ndarray  # (R,) hydronic energy really delivered (signed), J
+    faults: FaultRecord | None = None  # what a run with a fault scenario showed
 
 
 def simulate(
@@ -91,10 +100,13 @@ def simulate(
     weather: WeatherSeries | None = None,
     forecast_error: ForecastErrorConfig | None = None,
     progress: Callable[[float, float], None] | None = None,
+    faults: FaultScenario | None = None,
 ) -> SimulationResult:
     """Run the closed loop for ``days`` of sim time from ``start_s``.
 
-    Parameters mirror the nodes' defaults (see ``config/apartment.yaml``).
+    Parameters mirror the nodes' defaults (see ``config/apartment.yaml``). ``faults``
+    injects a fault scenario and records it (``SimulationResult.faults``); an empty scenario
+    gives the same run as none.
     """
     if not days > 0:
         raise ValueError(f"days must be > 0, got {days}")
@@ -115,6 +127,7 @@ def simulate(
         building.altitude_m,
     )
     end_s = start_s + days * 86400.0
+    injector = faults.injector(config, plant, start_s, controller) if faults is not None else None
     step = None
     meter_mode = previous_meter_mode = MODE_OFF
     supply_sum = supply_weight = 0.0
@@ -128,22 +141,28 @@ def simulate(
         control = config.is_control_instant(time_s)
         measured = plant.measure() if step is None else step.measured_temperature_c
         # sensor_node
-        for room, value in zip(rooms, measured, strict=True):
-            aggregator.add_reading(room, time_s, float(value), now_s=time_s)
+        if injector is None:
+            for room, value in zip(rooms, measured, strict=True):
+                aggregator.add_reading(room, time_s, float(value), now_s=time_s)
+        else:
+            injector.feed_sensors(aggregator, time_s, measured)
         # weather history (the MPC node's /plant/weather subscription)
         ambient, ghi = plant.weather_now()
         history.add_weather(time_s, float(ambient), float(ghi))
         # energy_estimator
         if step is not None:
-            estimator.add_sample(step.meter_power_w, config.raw_step_s, step.valve_open)
-            supply_sum += step.supply_c * config.raw_step_s
-            supply_weight += config.raw_step_s
-            previous_meter_mode, meter_mode = meter_mode, step.mode
-            last_supply = step.supply_c
+            if injector is None or injector.meter_works(time_s):
+                estimator.add_sample(step.meter_power_w, config.raw_step_s, step.valve_open)
+                supply_sum += step.supply_c * config.raw_step_s
+                supply_weight += config.raw_step_s
+                previous_meter_mode, meter_mode = meter_mode, step.mode
+                last_supply = step.supply_c
             true_energy += step.hydronic_power_w * config.raw_step_s
         if control:
             sample = aggregator.close_step(time_s)
             temperature = np.where(np.isfinite(sample.temperature_c), sample.temperature_c, np.nan)
+            if injector is not None:
+                temperature = injector.room_states(time_s, sample, temperature)
             history.add_room_states(time_s, temperature)
             step_supply, step_mode = math.nan, MODE_OFF
             if estimator.pending_period_s > 0:
@@ -151,6 +170,8 @@ def simulate(
                 supply = supply_sum / supply_weight if supply_weight else math.nan
                 step_supply, step_mode = supply, meter_mode
                 valid = energy.period_s >= config.step_s - 1e-6
+                if injector is not None:
+                    valid = injector.energy_valid() and valid
                 nan = np.full(len(rooms), math.nan)
                 history.add_energy(
                     time_s - energy.period_s,
@@ -161,6 +182,11 @@ def simulate(
                 )
                 supply_sum = supply_weight = 0.0
             forecast_ambient, forecast_ghi = forecaster.forecast(time_s)
+            issued_s = time_s
+            if injector is not None:
+                forecast_ambient, forecast_ghi, issued_s = injector.forecast(
+                    time_s, forecast_ambient, forecast_ghi
+                )
             # hysteresis_controller / mpc_node: the mode of the last meter sample before t
             context = ControlContext(
                 time_s=time_s,
@@ -174,18 +200,32 @@ def simulate(
                 step_mode=step_mode,
                 plant=plant,
             )
-            duty = np.asarray(controller.decide(context), dtype=float)
-            commanded.append(duty)
-            decisions.append(getattr(controller, "last_report", {}) or {})
-            driver.set_duty(duty, time_s)
+            if injector is None:
+                duty = np.asarray(controller.decide(context), dtype=float)
+                commanded.append(duty)
+                decisions.append(getattr(controller, "last_report", {}) or {})
+                driver.set_duty(duty, time_s)
+            else:
+                duty, report, answered = injector.decide(context, issued_s)
+                commanded.append(duty)
+                decisions.append(report)
+                if answered:  # else the valve driver has no duty cycles: valves closed
+                    driver.set_duty(duty, time_s)
         # valve_driver, then the plant advances
-        step = plant.step(driver.valve_states(time_s))
+        if injector is None:
+            step = plant.step(driver.valve_states(time_s))
+        else:
+            injector.before_step(time_s)
+            step = plant.step(injector.valves(time_s, driver.valve_states(time_s)))
+            injector.observe(step)
         if progress is not None and plant.time_s - last_progress >= 86400.0:
             last_progress = plant.time_s
             progress(plant.time_s - start_s, end_s - start_s)
+    dataset = history.dataset()
     return SimulationResult(
-        dataset=history.dataset(),
+        dataset=dataset,
         duty_commanded=np.array(commanded),
         decisions=decisions,
         true_energy_j=true_energy,
+        faults=injector.finish(dataset) if injector is not None else None,
     )
