@@ -42,6 +42,7 @@ $(STAMPS)/requirements: $(STAMPS)/venv requirements.txt requirements.lock
 # ros2-run launchers into the venv, then places the generated Python modules next to the
 # package sources (they are build products, ignored by git).
 $(STAMPS)/messages: $(STAMPS)/requirements CMakeLists.txt package.xml $(MSG_FILES) buildmpc_ros/nodes/executables.txt $(wildcard config/*)
+	@mkdir -p $(BUILD)
 	$(ROS_ENV) cmake -S . -B $(BUILD)/cmake -DCMAKE_INSTALL_PREFIX=$(CURDIR)/$(VENV) \
 	  -DPython3_EXECUTABLE=$(CURDIR)/$(PY) -DBUILDMPC_INSTALL_PYTHON=OFF \
 	  -DPYTHON_INSTALL_DIR=$(CURDIR)/$(BUILD)/python_stage -DBUILD_TESTING=OFF > $(BUILD)/cmake-configure.log \
