@@ -17,6 +17,14 @@ What it does (paper, sections "Example closed-loop experiments" and "Energy cons
 
 Seeds: the training run uses ``--seed``; every evaluation run uses ``--seed + 1`` (the same
 sensor and meter noise stream for every controller, another one than in training).
+
+Cache (``--cache``, default ``results/tmp/compare``, not committed): the training set
+(``datasets/``), the model files (``models/``) and a record of every closed-loop run
+(``runs/``: its data set CSV and a JSON of the rest), each keyed by a digest of what it
+depends on. Training sets and models are reused whenever their key matches; run records only
+with ``--reuse-runs`` (to redo the analysis of an identical run without running it again),
+since a record does not know which version of the code made it. Everything crosses the
+process boundary as plain data, and nothing read from the cache can execute code.
 """
 
 from __future__ import annotations
@@ -62,6 +70,8 @@ PERIOD_MODES = {"heating": MODE_HEATING, "cooling": MODE_COOLING}
 #: not depend on them as long as no day of a period crosses the base (paper, footnote on
 #: eq. HDD2); 18 °C is the usual base of both.
 DEGREE_DAY_BASE_C = {"heating": 18.0, "cooling": 18.0}
+#: A line in report.md below which hand-written notes are kept when the report is rewritten.
+NOTES_MARKER = "<!-- notes: everything below this line is kept when the report is regenerated -->"
 #: Degree solar days at which the regressions' savings are quoted (the paper's 5 and 15).
 SAVINGS_AT_DSD = (5.0, 15.0)
 
@@ -900,7 +910,7 @@ def plot_bedroom(
         axes[2].plot(when, weather.ambient_c, color="tab:red", lw=1.0)
         axes[3].plot(when, weather.ghi_w_m2, color="tab:orange", lw=1.0)
     axes[0].set_ylabel(f"(a) {room} [°C]")
-    axes[0].legend(loc="upper right", ncol=4, fontsize=8)
+    axes[0].legend(loc="best", ncol=4, fontsize=8, framealpha=0.6)
     axes[1].set_ylabel("(b) relative input [-]")
     axes[1].set_ylim(-0.05, 1.05)
     axes[2].set_ylabel("(c) ambient [°C]")
@@ -1411,7 +1421,13 @@ def write_report(
         "controller and period).",
         "",
     ]
-    path.write_text("\n".join(lines))
+    text = "\n".join(lines)
+    # Notes written by hand below the marker survive a regeneration of the report.
+    if path.is_file():
+        previous = path.read_text()
+        if NOTES_MARKER in previous:
+            text += "\n" + previous[previous.index(NOTES_MARKER) :]
+    path.write_text(text)
     return path
 
 
@@ -1687,8 +1703,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         f"{QUICK_TRAIN_DAYS:g} per period with --quick)",
     )
     parser.add_argument("--seed", type=int, help="training noise seed; evaluation uses seed + 1")
-    parser.add_argument("--heating-start", help=f"default {DEFAULTS['heating_start']}")
-    parser.add_argument("--cooling-start", help=f"default {DEFAULTS['cooling_start']}")
+    parser.add_argument(
+        "--heating-start",
+        help=f"start of the heating period, ISO date (default {DEFAULTS['heating_start']})",
+    )
+    parser.add_argument(
+        "--cooling-start",
+        help=f"start of the cooling period, ISO date (default {DEFAULTS['cooling_start']})",
+    )
     parser.add_argument(
         "--days",
         type=float,

@@ -120,11 +120,16 @@ def test_jobs_do_not_change_the_results(quick_run):
 
 def test_reuse_runs_reads_the_records_back_exactly(quick_run):
     folder, two_jobs = quick_run
+    notes = f"{compare.NOTES_MARKER}\n\nWritten by hand.\n"
+    (folder / "reused").mkdir()
+    (folder / "reused" / "report.md").write_text(f"old report\n{notes}")
     reused = _quick(folder, "reused", 2, ["hysteresis", "armax"], extra=["--reuse-runs"])
+    report = (reused / "report.md").read_text()
+    assert report.endswith(notes) and "old report" not in report
     first = json.loads((two_jobs / "results.json").read_text())
     second = json.loads((reused / "results.json").read_text())
     assert second["wall_s"]["runs_reused"] == 4
-    assert "4 of 4 runs taken from the records" in (reused / "report.md").read_text()
+    assert "4 of 4 runs taken from the records" in report
     a = {(r["controller"], r["period"]): r for r in first["runs"]}
     for run in second["runs"]:
         key = (run["controller"], run["period"])
@@ -178,6 +183,11 @@ def test_daily_samples_sum_complete_local_days():
         assert days.energy_kwh["b"][d] == pytest.approx(energy[rows_of_day, 1].sum() / J_PER_KWH)
         assert days.ambient_c[d] == pytest.approx(ambient[weather].mean())
         assert days.ghi_kwh_m2[d] == pytest.approx(ghi[weather].sum() * 0.5 / 1000.0)
+    # A day with a row in another mode (the seasonal switch) is not a heating day.
+    switched = _dataset(time_s, energy, ambient, ghi, MODE_HEATING)
+    switched.mode[48 + 5] = MODE_COOLING
+    kept = compare.daily_samples(switched, MODE_HEATING, "Europe/Rome").day_start_s
+    assert kept.tolist() == [start, start + 2 * 86400.0]
     # In cooling the (negative) cooling energy counts, positive entries not at all.
     cooling = compare.daily_samples(
         _dataset(time_s, -energy, ambient, ghi, MODE_COOLING), MODE_COOLING, "Europe/Rome"
@@ -213,6 +223,37 @@ def test_degree_day_analysis_recovers_known_lines():
     assert line["intercept_kwh"] == pytest.approx(0.6 * c)
     for value in analysis["savings_at"]["armax"]["hysteresis"].values():
         assert value == pytest.approx(0.4)
+
+
+def test_degree_day_analysis_against_the_training_baseline():
+    rng = np.random.default_rng(3)
+
+    def days(n, low, high, factor, noise=0.0):
+        cdd_ambient = rng.uniform(low, high, n)
+        irradiation = rng.uniform(3.0, 8.0, n)
+        energy = factor * (1.2 * (cdd_ambient - 18.0) + 0.8 * irradiation + 1.0)
+        energy = energy + noise * rng.standard_normal(n)
+        return compare.DailySamples(
+            np.arange(float(n)), {"total": energy}, cdd_ambient, irradiation
+        )
+
+    samples = {
+        compare.BASELINE_YEAR: days(150, 19.0, 30.0, 1.0, noise=0.01),
+        "hysteresis": days(13, 22.0, 27.0, 1.0),
+        "armax": days(13, 22.0, 27.0, 0.7),
+    }
+    analysis = compare.degree_day_analysis(samples, "cooling")
+    assert analysis["reference"] == compare.BASELINE_YEAR
+    year = analysis["fits"][compare.BASELINE_YEAR]
+    assert year["theta_dd_kwh_per_kd"] == pytest.approx(1.2, rel=1e-2)
+    assert year["solar_ratio"] == pytest.approx(0.8 / 1.2, rel=1e-2)
+    # The same controller as the reference: no saving; 0.7 x the energy: 30 % at any DSD.
+    assert analysis["own_days_saving"]["hysteresis"] == pytest.approx(0.0, abs=2e-3)
+    assert analysis["own_days_saving"]["armax"] == pytest.approx(0.3, abs=2e-3)
+    assert analysis["year_saving"]["armax"] == pytest.approx(0.3, abs=2e-3)
+    # The ratio of the noisy reference fit is not exactly that of the runs' exact lines.
+    for value in analysis["savings_at"]["armax"]["hysteresis"].values():
+        assert value == pytest.approx(0.3, abs=1e-4)
 
 
 def test_degree_day_analysis_reports_too_few_days():
