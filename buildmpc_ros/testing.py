@@ -69,10 +69,13 @@ class RosHarness(InProcessGraph):
     def publish(self, topic: str, message: Any, qos: QoSProfile = RELIABLE_QOS) -> None:
         if topic not in self._publishers:
             self._publishers[topic] = self.helper.create_publisher(type(message), topic, qos)
-            self.wait_for_subscribers(topic)
+            if self.wait_for_subscribers(topic):
+                # The writer has seen the reader; give the reader time to see the writer too,
+                # or a first message can be dropped by discovery still in progress.
+                self.spin_until(lambda: False, 0.3)
         self._publishers[topic].publish(message)
 
-    def wait_for_subscribers(self, topic: str, timeout_s: float = 2.0) -> bool:
+    def wait_for_subscribers(self, topic: str, timeout_s: float = 10.0) -> bool:
         publisher = self._publishers[topic]
         return self.spin_until(lambda: publisher.get_subscription_count() > 0, timeout_s)
 
