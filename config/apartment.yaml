@@ -163,6 +163,8 @@ plant_simulator:
       seed: 0
       time_mode: sim
       command_timeout_s: 10.0
+      startup_wait_s: 10.0
+      exit_when_finished: false
       wall_rate: 1.0
 sensor_node:
   ros__parameters:

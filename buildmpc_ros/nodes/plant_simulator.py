@@ -10,7 +10,13 @@ Time (``plant.time_mode``): ``sim`` runs in lock step: after publishing step t t
 for the valve command stamped t, then advances; if none arrives within
 ``plant.command_timeout_s`` of wall time, the command counts as lost and the valves hold their
 state. ``wall`` advances on a wall-time timer, ``plant.wall_rate`` sim seconds per second.
-The run ends after ``plant.duration_days`` (0: never).
+The run ends after ``plant.duration_days`` (0: never); with ``plant.exit_when_finished`` the
+process then exits (once every subscriber has acknowledged its last messages).
+
+Start-up: in sim mode the first step is published once every output topic has a subscriber
+and ``/valves/command`` a publisher, or after ``plant.startup_wait_s`` of wall time (0: at
+once): nodes started as separate processes need a moment to discover each other, and what is
+published before they have is lost.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ import math
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Temperature
 
@@ -46,6 +53,10 @@ class PlantSimulatorNode(BuildmpcNode):
             self.command_timeout_s = float(plant.get("command_timeout_s", 10.0))
             if not self.command_timeout_s > 0:
                 raise ValueError("plant.command_timeout_s must be > 0")
+            self.startup_wait_s = float(plant.get("startup_wait_s", 0.0))
+            if not self.startup_wait_s >= 0:
+                raise ValueError("plant.startup_wait_s must be >= 0")
+            self.exit_when_finished = bool(plant.get("exit_when_finished", False))
             start_s = parse_time(plant.get("start_time", "2025-01-10T00:00:00Z"))
             duration_s = float(plant.get("duration_days", 0.0)) * 86400.0
             if duration_s < 0:
@@ -61,7 +72,9 @@ class PlantSimulatorNode(BuildmpcNode):
         self.rooms = self.config.room_names
         self.valves = np.zeros(len(self.rooms), dtype=bool)
         self.lost_commands = 0
+        self.steps = 0
         self.finished = False
+        self.done = False  # finished, acknowledged, and asked to exit
         self._last_step: PlantStep | None = None
         self._waiting = False
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -78,6 +91,7 @@ class PlantSimulatorNode(BuildmpcNode):
         )
         self.create_subscription(ValveStates, topics.VALVE_COMMAND, self.on_command, RELIABLE_QOS)
         if self.time_mode == "sim":
+            self._started_wall_s = self._wall.now().nanoseconds * 1e-9
             self._kickoff = self.create_timer(0.2, self.on_kickoff, clock=self._wall)
             self.create_timer(0.05, self.on_watchdog, clock=self._wall)
         else:
@@ -89,7 +103,25 @@ class PlantSimulatorNode(BuildmpcNode):
     def time_s(self) -> float:
         return self.plant.time_s
 
+    @property
+    def _outputs(self) -> list:
+        return [
+            self.clock_pub,
+            *self.temperature_pubs,
+            self.meter_pub,
+            self.valve_pub,
+            self.weather_pub,
+        ]
+
+    def _graph_ready(self) -> bool:
+        return self.count_publishers(topics.VALVE_COMMAND) > 0 and all(
+            publisher.get_subscription_count() > 0 for publisher in self._outputs
+        )
+
     def on_kickoff(self) -> None:
+        waited_s = self._wall.now().nanoseconds * 1e-9 - self._started_wall_s
+        if waited_s < self.startup_wait_s and not self._graph_ready():
+            return
         self._kickoff.cancel()
         self.publish_outputs()
 
@@ -121,13 +153,23 @@ class PlantSimulatorNode(BuildmpcNode):
         if self.finished:
             return
         self._last_step = self.plant.step(self.valves)
+        self.steps += 1
         self.publish_outputs()
 
     def publish_outputs(self) -> None:
         time_s = self.time_s
         if time_s >= self.end_s - 1e-6:
-            self.finished = True
-            self._waiting = False
+            if not self.finished:
+                self.finished = True
+                self._waiting = False
+                self.get_logger().info(
+                    f"finished at {time_s:.0f} s: {self.steps} raw steps, "
+                    f"{self.lost_commands} valve commands lost"
+                )
+                if self.exit_when_finished:
+                    for publisher in self._outputs:
+                        publisher.wait_for_all_acked(Duration(seconds=5.0))
+                    self.done = True
             return
         if self.time_mode == "sim":
             self.clock_pub.publish(ClockMsg(clock=s_to_stamp(time_s)))
@@ -173,4 +215,4 @@ class PlantSimulatorNode(BuildmpcNode):
 
 
 def main(args=None) -> int:
-    return run_node(PlantSimulatorNode, args)
+    return run_node(PlantSimulatorNode, args, done=lambda node: node.done)

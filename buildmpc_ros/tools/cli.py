@@ -24,6 +24,7 @@ SUBCOMMAND_MODULES = (
     "buildmpc_ros.tools.study",
     "buildmpc_ros.tools.compare",
     "buildmpc_ros.tools.faults",
+    "buildmpc_ros.tools.soak",
     "buildmpc_ros.tools.bench",
 )
 

@@ -30,6 +30,8 @@ NODE_DEFAULTS = {
             "seed": 0,
             "time_mode": "sim",
             "command_timeout_s": 10.0,
+            "startup_wait_s": 10.0,
+            "exit_when_finished": False,
             "wall_rate": 1.0,
         }
     },
