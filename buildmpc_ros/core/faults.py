@@ -41,12 +41,13 @@ sensor_silent      no reading from ``room``      sensor_node closes the steps wi
 meter_stopped      no heat meter sample          no RoomEnergy (after more than 2 h the first
                                                  one after the meter returns is invalid: the
                                                  unmatched valve states overflowed). mpc_node
-                                                 takes the mode from RoomEnergy: without one,
-                                                 mode 0 (off), every duty 0, no fallback
-                                                 flag (MpcPlan.status skipped). The hysteresis
-                                                 node keeps the last metered mode. After:
-                                                 NaN energy rows, fallback "predictor raised"
-                                                 until the lags are valid.
+                                                 keeps the mode of the last RoomEnergy; the
+                                                 missing energy rows make the ARMAX fall back
+                                                 ("predictor raised ... actuator data") to
+                                                 the hysteresis law in that mode until the
+                                                 lags are valid again; log at onset and
+                                                 recovery. The hysteresis node keeps the
+                                                 last metered mode.
 forecast_stopped   no new forecast; the          stale → MPC fallback "stale forecast" at the
                    controller keeps the last,    first instant without a fresh one
                    stamped when issued           (``max_input_age_s`` 600 s < step 1800 s);
@@ -208,9 +209,9 @@ NODE_BEHAVIOUR: dict[str, tuple[str, str]] = {
         "sensor_node warning; RoomStates.quality stale",
     ),
     "meter_stopped": (
-        "no RoomEnergy; mpc_node then decides in mode 0 (off): every duty 0, no fallback; "
-        "hysteresis keeps the last metered mode; afterwards NaN energy rows → fallback",
-        "energy_estimator silent; fallback lines only around the gap",
+        "no RoomEnergy; mpc_node keeps the last metered mode and, without the energy rows, "
+        "falls back to the hysteresis law until the model's lags are valid again",
+        "energy_estimator warning; fallback / recovery log lines; DutyCycles.fallback",
     ),
     "forecast_stopped": (
         "the MPC's last forecast is stale (max_input_age_s < step) → hysteresis fallback",

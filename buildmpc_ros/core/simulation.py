@@ -56,9 +56,11 @@ class ControlContext:
     supply_c : float
         Last supply temperature reported by the heat meter, °C.
     step_supply_c : float
-        Mean supply temperature over the step that just ended (``RoomEnergy``), °C.
+        Mean supply temperature over the step that just ended (``RoomEnergy``), °C; that of
+        the last RoomEnergy when this step has none (heat meter silent).
     step_mode : int
-        Mode during the step that just ended (``RoomEnergy.mode``).
+        Mode during the step that just ended (``RoomEnergy.mode``), or of the last RoomEnergy
+        when this step has none.
     plant : ThermalPlant
         The plant itself; only the oracle controller may look at it.
     """
@@ -131,7 +133,8 @@ def simulate(
     step = None
     meter_mode = previous_meter_mode = MODE_OFF
     supply_sum = supply_weight = 0.0
-    last_supply = math.nan
+    last_supply = energy_supply = math.nan
+    energy_mode = MODE_OFF
     commanded: list[np.ndarray] = []
     decisions: list[dict] = []
     true_energy = np.zeros(len(rooms))
@@ -164,11 +167,13 @@ def simulate(
             if injector is not None:
                 temperature = injector.room_states(time_s, sample, temperature)
             history.add_room_states(time_s, temperature)
-            step_supply, step_mode = math.nan, MODE_OFF
+            # mpc_node: mode and supply of the last RoomEnergy it got (held while none comes)
+            step_supply, step_mode = energy_supply, energy_mode
             if estimator.pending_period_s > 0:
                 energy = estimator.close_step()
                 supply = supply_sum / supply_weight if supply_weight else math.nan
                 step_supply, step_mode = supply, meter_mode
+                energy_supply, energy_mode = supply, meter_mode
                 valid = energy.period_s >= config.step_s - 1e-6
                 if injector is not None:
                     valid = injector.energy_valid() and valid

@@ -60,7 +60,9 @@ class ForecastNode(BuildmpcNode):
 
     def at(self, now_s: float) -> None:
         instant = math.floor(now_s / self.config.step_s + 1e-9) * self.config.step_s
-        if instant <= self._last_issued:
+        # Once per instant; a clock that jumps back (a bag replayed in a loop, or after a
+        # stray stamp far ahead) starts over instead of going silent until it catches up.
+        if instant == self._last_issued:
             return
         self._last_issued = instant
         ambient, ghi = self.forecaster.forecast(instant)

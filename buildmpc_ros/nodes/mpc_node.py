@@ -25,6 +25,7 @@ from buildmpc_ros.core.config import LoopConfig
 from buildmpc_ros.core.history import DatasetBuilder
 from buildmpc_ros.core.models.files import load_model
 from buildmpc_ros.core.mpc.policy import MpcPolicy, MpcSettings, forecast_at
+from buildmpc_ros.core.types import MODE_NAMES
 from buildmpc_ros.msg import (
     DutyCycles,
     MpcPlan,
@@ -92,6 +93,10 @@ class MpcNode(BuildmpcNode):
         self._forecasts: dict[float, WeatherForecast] = {}
         self._energy: dict[float, RoomEnergy] = {}
         self._weather_seen_s = -math.inf
+        # The last RoomEnergy's mode and supply hold while the heat meter is silent.
+        self._last_energy_s = -math.inf
+        self._last_mode = 0
+        self._last_supply_c = math.nan
         self._pending: tuple[float, np.ndarray] | None = None
         self._pending_since = 0.0
         self._first_instant: float | None = None
@@ -117,6 +122,8 @@ class MpcNode(BuildmpcNode):
             count = len(message.room_names)
             energy = vector(message.energy_j, count, "RoomEnergy.energy_j")[order]
             duty = vector(message.valve_duty, count, "RoomEnergy.valve_duty", finite=False)[order]
+            if message.mode not in MODE_NAMES:  # the controller would raise on it
+                raise MessageError(f"RoomEnergy.mode: unknown mode {message.mode}")
         except MessageError as error:
             self.get_logger().warning(f"dropped: {error}", throttle_duration_sec=60.0)
             return
@@ -131,6 +138,10 @@ class MpcNode(BuildmpcNode):
         )
         self._energy = {k: v for k, v in self._energy.items() if k > stamp_s - 3600.0}
         self._energy[stamp_s] = message
+        if stamp_s >= self._last_energy_s:
+            self._last_energy_s = stamp_s
+            self._last_mode = int(message.mode)
+            self._last_supply_c = float(message.supply_temperature_c)
         self.try_decide()
 
     def on_forecast(self, message: WeatherForecast) -> None:
@@ -180,20 +191,25 @@ class MpcNode(BuildmpcNode):
     def decide(self) -> None:
         time_s, _ = self._pending
         self._pending = None
-        forecast_msg = self._forecasts.get(time_s)
+        # Without a forecast of t the controller gets the last one, stamped when it was
+        # issued: too old, it falls back (``max_input_age_s``).
+        issued = [start_s for start_s in self._forecasts if start_s <= time_s]
+        forecast_msg = self._forecasts[max(issued)] if issued else None
         energy_msg = self._energy.get(time_s)
-        supply = energy_msg.supply_temperature_c if energy_msg is not None else math.nan
-        mode = int(energy_msg.mode) if energy_msg is not None else 0
+        if energy_msg is not None:
+            supply, mode = energy_msg.supply_temperature_c, int(energy_msg.mode)
+        else:  # heat meter silent: its last mode; the missing energy makes the MPC fall back
+            supply, mode = self._last_supply_c, self._last_mode
         if forecast_msg is not None:
             forecast = forecast_at(
                 self.config,
-                time_s,
+                stamp_to_s(forecast_msg.start),
                 np.array(forecast_msg.ambient_temperature_c),
                 np.array(forecast_msg.global_horizontal_irradiance_w_m2),
                 supply,
                 mode,
             )
-        else:  # no forecast: the controller sees a stale one and falls back
+        else:  # never had a forecast: the controller sees a stale one and falls back
             nan = np.full(self.config.horizon_steps, math.nan)
             forecast = forecast_at(self.config, time_s - 1e9, nan, nan, supply, mode)
         decision = self.policy.step(time_s, self.history, forecast, mode)

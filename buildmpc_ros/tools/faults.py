@@ -620,7 +620,7 @@ def notes(rows: Sequence[FaultRow]) -> list[str]:
         if row.mode_off_steps:
             out.append(
                 f"- {row.effect.label}: at {row.mode_off_steps} control instants the MPC "
-                "decided in mode off (no RoomEnergy, so mpc_node takes mode 0): every valve "
+                "decided in mode off (no RoomEnergy told it the mode): every valve "
                 "closed, no fallback flag, while the plant was heating or cooling."
             )
         effect = row.effect

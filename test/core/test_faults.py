@@ -30,7 +30,7 @@ from buildmpc_ros.core.sensing import (
     QUALITY_STALE,
 )
 from buildmpc_ros.core.simulation import simulate
-from buildmpc_ros.core.types import MODE_HEATING, MODE_OFF
+from buildmpc_ros.core.types import MODE_HEATING
 from buildmpc_ros.core.weather import default_weather
 
 CONFIG = LoopConfig()
@@ -448,24 +448,25 @@ def test_controller_restart_loses_history_and_falls_back_until_it_refills(mpc_ru
     assert not record.valves_applied[raw].any()
 
 
-def test_meter_stopped_leaves_the_mpc_in_mode_off_and_then_falls_back(mpc_runs):
+def test_meter_stopped_keeps_the_last_mode_and_falls_back_until_energy_returns(mpc_runs):
     _, _, faulted = mpc_runs
     flags, reasons = fallback_at(faulted)
     data = faulted.dataset
     times = data.time_s
-    blind = rows_between(times, 27.5, 29.0)
-    # no RoomEnergy: the MPC decides for mode off, every valve closed, no fallback flag
-    assert not flags[blind].any()
-    assert np.all(faulted.duty_commanded[blind] == 0.0)
-    assert np.all(faulted.faults.energy_mode[blind] == MODE_OFF)
-    assert np.all(faulted.faults.energy_mode[rows_between(times, 31.0, 36.0)] == MODE_HEATING)
+    blind = rows_between(times, 27.5, 29.0)  # no RoomEnergy at these instants
+    # the MPC keeps the mode of the last RoomEnergy (heating) and, without the energy of
+    # the steps the model reads, falls back to the hysteresis law in that mode
+    assert np.all(faulted.faults.energy_mode[blind] == MODE_HEATING)
+    assert np.all(faulted.faults.truth.mode[blind] == MODE_HEATING)
+    # back once the steps the model reads have energy again (δ = 3 steps after 29:00)
+    assert flags[rows_between(times, 27.0, 30.5)].all()
+    assert all("actuator data" in reasons[k] for k in np.flatnonzero(blind))
     assert np.all(np.isnan(data.energy_j[rows_between(times, 27.0, 29.0)]))
-    assert flags[rows_between(times, 27.0, 27.5)].all()  # the step cut short: invalid
-    back = rows_between(times, 29.0, 31.0)
-    assert any("actuator data" in reasons[k] for k in np.flatnonzero(back))
-    assert not flags[rows_between(times, 31.0, 36.0)].any()
-    truth = faulted.faults.truth
-    np.testing.assert_allclose(truth.energy_j[blind], 0.0, atol=1e-6)  # really nothing
+    log = [(t, text) for t, _, node, text in faulted.faults.log if node == "mpc_node"]
+    onsets = [t for t, text in log if text.startswith("fallback to hysteresis")]
+    assert START + 27.0 * H in onsets or START + 27.5 * H in onsets
+    assert not flags[rows_between(times, 30.5, 36.0)].any()
+    assert np.all(faulted.faults.energy_mode[rows_between(times, 29.0, 36.0)] == MODE_HEATING)
     checks = run_checks(faulted, CONFIG, START + MPC_DAYS * 86400.0)
     assert all(c.passed for c in checks), checks
 
