@@ -162,10 +162,12 @@ plant_simulator:
       duration_days: 0.0
       seed: 0
       time_mode: sim
-      command_timeout_s: 10.0
+      command_timeout_s: 20.0
       startup_wait_s: 10.0
       exit_when_finished: false
       wall_rate: 1.0
+    faults:
+      scenario_file: ''
 sensor_node:
   ros__parameters:
     sensor:
@@ -183,13 +185,16 @@ forecast_node:
         ambient_sigma_k: 0.5
         ghi_sigma_fraction: 0.1
         seed: 0
+    faults:
+      scenario_file: ''
+      run_start: ''
 valve_driver:
   ros__parameters:
     pwm:
       min_on_s: 0.0
       min_off_s: 0.0
       tick_source: plant
-      duty_timeout_s: 1.0
+      duty_timeout_s: 15.0
 hysteresis_controller:
   ros__parameters:
     hysteresis:
@@ -205,6 +210,9 @@ mpc_node:
       time_limit_s: 10.0
       max_input_age_s: 600.0
       input_timeout_s: 2.0
+    faults:
+      scenario_file: ''
+      run_start: ''
 bag_recorder:
   ros__parameters:
     recorder:

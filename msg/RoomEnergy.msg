@@ -3,7 +3,7 @@
 
 std_msgs/Header header            # stamp: end of the control step
 builtin_interfaces/Time period_start  # start of the control step
-float64 period_s                  # length of the control step, s
+float64 period_s                  # metered time within the step, s (shorter if samples are missing)
 string[] room_names        # room identifiers; entry i of the arrays below belongs to room i
 float64[] energy_j                # energy delivered to the room over the step, J (signed)
 float64[] mean_power_w            # energy_j / period_s, W

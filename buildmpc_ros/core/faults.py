@@ -117,6 +117,9 @@ __all__ = [
     "FaultInjector",
     "FaultRecord",
     "FaultScenario",
+    "FaultSchedule",
+    "SENSOR_KINDS",
+    "SolverTimeLimit",
     "TruthKpis",
     "fault_effect",
     "fallback_flags",
@@ -128,7 +131,7 @@ __all__ = [
 ESTIMATOR_MAX_PENDING = 120
 #: Qualities a gate may list: every flag but ok.
 GATE_ALL = tuple(code for code in QUALITY_NAMES if code != QUALITY_OK)
-_SENSOR_KINDS = ("sensor_freeze", "sensor_drift", "sensor_nan", "sensor_silent")
+SENSOR_KINDS = ("sensor_freeze", "sensor_drift", "sensor_nan", "sensor_silent")
 
 
 @dataclass(frozen=True)
@@ -484,7 +487,7 @@ class FaultScenario:
                     f"faults[{index}].room: {fault.room!r} is not a room of the building "
                     f"({', '.join(rooms)})"
                 )
-            target = ("sensor", fault.room) if fault.kind in _SENSOR_KINDS else (fault.kind,)
+            target = ("sensor", fault.room) if fault.kind in SENSOR_KINDS else (fault.kind,)
             if fault.kind == "blinds_opened":
                 continue  # factors of overlapping blinds faults multiply
             begin, end = fault.window_s(run_start_s)
@@ -500,6 +503,127 @@ class FaultScenario:
         self, config: LoopConfig, plant: ThermalPlant, start_s: float, controller: Any
     ) -> FaultInjector:
         return FaultInjector(self, config, plant, start_s, controller)
+
+
+class FaultSchedule:
+    """The faults of a scenario as the parts of the loop play them, by sim time.
+
+    ROS-free; used by the nodes (``faults.scenario_file``: plant_simulator plays the valve
+    link, the sensors, the clock stamps of the readings, the heat meter and the blinds;
+    forecast_node the forecasts; mpc_node the solver time limit) and by the core loop's
+    :class:`FaultInjector`, so both inject the same faults the same way.
+
+    Parameters
+    ----------
+    scenario : FaultScenario
+    room_names : sequence of str
+    run_start_s : float
+        Start of the run, UNIX s: the origin of starts given in hours.
+    """
+
+    #: Kinds a node plays; ``controller_restart`` is played by restarting the mpc_node process.
+    NODE_KINDS = {
+        "plant_simulator": (
+            "valve_link_lost",
+            *SENSOR_KINDS,
+            "clock_jump_back",
+            "meter_stopped",
+            "blinds_opened",
+        ),
+        "forecast_node": ("forecast_stopped", "forecast_jump"),
+        "mpc_node": ("solver_time_limit",),
+    }
+
+    def __init__(
+        self, scenario: FaultScenario, room_names: Sequence[str], run_start_s: float
+    ) -> None:
+        scenario.check(room_names, run_start_s)
+        self.scenario = scenario
+        self.rooms = list(room_names)
+        self.windows = [fault.window_s(run_start_s) for fault in scenario.faults]
+        self._frozen: dict[int, float] = {}
+
+    def active(self, kind: str, time_s: float, room: str | None = None) -> list[Fault]:
+        """The faults of ``kind`` (on ``room``, if given) whose window holds ``time_s``."""
+        return [
+            fault
+            for fault, (begin, end) in zip(self.scenario.faults, self.windows, strict=True)
+            if fault.kind == kind and begin <= time_s < end and (room is None or fault.room == room)
+        ]
+
+    def reading(self, room: str, time_s: float, value: float) -> float | None:
+        """The raw reading of ``room`` at ``time_s`` (``value`` if healthy); None: silent."""
+        for kind in SENSOR_KINDS:
+            for fault in self.active(kind, time_s, room):
+                index = self.scenario.faults.index(fault)
+                if kind == "sensor_silent":
+                    return None
+                if kind == "sensor_nan":
+                    value = math.nan
+                elif kind == "sensor_freeze":
+                    value = self._frozen.setdefault(index, value)
+                else:  # sensor_drift
+                    begin = self.windows[index][0]
+                    value += fault.params["rate_k_per_h"] * (time_s - begin) / 3600.0
+        return value
+
+    def reading_stamp_s(self, time_s: float) -> float:
+        """The stamp the readings of ``time_s`` carry (earlier during a clock jump)."""
+        return time_s - sum(f.params["seconds"] for f in self.active("clock_jump_back", time_s))
+
+    def link_lost(self, time_s: float) -> bool:
+        return bool(self.active("valve_link_lost", time_s))
+
+    def meter_stopped(self, time_s: float) -> bool:
+        return bool(self.active("meter_stopped", time_s))
+
+    def solar_factor(self, time_s: float) -> np.ndarray:
+        """Factor (R,) on each room's solar gains in the raw step from ``time_s``."""
+        factor = np.ones(len(self.rooms))
+        for fault in self.active("blinds_opened", time_s):
+            if fault.room is None:
+                factor *= fault.params["factor"]
+            else:
+                factor[self.rooms.index(fault.room)] *= fault.params["factor"]
+        return factor
+
+    def forecast_stopped(self, time_s: float) -> bool:
+        return bool(self.active("forecast_stopped", time_s))
+
+    def forecast_offset_k(self, time_s: float) -> float:
+        return sum(f.params["offset_k"] for f in self.active("forecast_jump", time_s))
+
+    def solver_time_limit_s(self, time_s: float) -> float | None:
+        """The solver time limit a fault imposes at ``time_s``, s (None: none)."""
+        active = self.active("solver_time_limit", time_s)
+        return active[0].params["time_limit_s"] if active else None
+
+
+class SolverTimeLimit:
+    """Swaps a fault's time limit into an :class:`MpcController`'s solvers, and back."""
+
+    def __init__(self) -> None:
+        self._saved: tuple[Any, Any, Any, Any] | None = None
+
+    def apply(self, mpc: Any, limit_s: float | None) -> None:
+        """Impose ``limit_s`` on ``mpc`` (None: restore what it had)."""
+        if not isinstance(mpc, MpcController):
+            return
+        if limit_s is not None and self._saved is None:
+            # MpcController builds its solvers lazily from its config: swap in fresh ones
+            # with the tiny limit and keep the originals (and their warm starts) for later.
+            self._saved = (mpc, mpc.config, mpc._affine_solver, mpc._convex_solver)
+            mpc.config = replace(mpc.config, time_limit_s=limit_s)
+            mpc._affine_solver = None
+            mpc._convex_solver = None
+        elif limit_s is None and self._saved is not None:
+            owner, config, affine, convex = self._saved
+            owner.config, owner._affine_solver, owner._convex_solver = config, affine, convex
+            self._saved = None
+
+    def forget(self) -> None:
+        """The controller was replaced: nothing to restore."""
+        self._saved = None
 
 
 @dataclass
@@ -605,23 +729,21 @@ class FaultInjector:
         start_s: float,
         controller: Any,
     ) -> None:
-        scenario.check(config.room_names, start_s)
+        self.schedule = FaultSchedule(scenario, config.room_names, start_s)
         self.scenario = scenario
         self.config = config
         self.plant = plant
         self.start_s = float(start_s)
         self.controller = controller
         self.rooms = config.room_names
-        self._room_index = {room: i for i, room in enumerate(self.rooms)}
-        self.windows = [fault.window_s(start_s) for fault in scenario.faults]
+        self.windows = self.schedule.windows
         kinds = {fault.kind for fault in scenario.faults}
         self._pristine = copy.deepcopy(controller) if "controller_restart" in kinds else None
         self._restarted: set[int] = set()
         self._history_since: float | None = None
-        self._frozen: dict[int, float] = {}
         self._last_closed_s = -math.inf
         self._last_forecast: tuple[np.ndarray, np.ndarray, float] | None = None
-        self._solver_saved: tuple[Any, Any, Any, Any] | None = None
+        self._solver = SolverTimeLimit()
         self._unmatched = 0
         self._overflow = False
         rooms = len(self.rooms)
@@ -653,15 +775,7 @@ class FaultInjector:
 
     # -- helpers ---------------------------------------------------------------------------
     def _active(self, kind: str, time_s: float, room: str | None = None) -> list[Fault]:
-        found = []
-        for fault, (begin, end) in zip(self.scenario.faults, self.windows, strict=True):
-            if (
-                fault.kind == kind
-                and begin <= time_s < end
-                and (room is None or fault.room == room)
-            ):
-                found.append(fault)
-        return found
+        return self.schedule.active(kind, time_s, room)
 
     def _episode(self, key: str, active: bool, time_s: float, node: str, text: str) -> None:
         """Log ``text`` once when an episode ``key`` starts."""
@@ -674,22 +788,11 @@ class FaultInjector:
         self, aggregator: RoomStateAggregator, time_s: float, measured: np.ndarray
     ) -> None:
         """The sensor_node: raw readings (faulted) into the aggregator."""
-        jumps = self._active("clock_jump_back", time_s)
-        stamp = time_s - sum(fault.params["seconds"] for fault in jumps)
+        stamp = self.schedule.reading_stamp_s(time_s)
         for i, room in enumerate(self.rooms):
-            value = float(measured[i])
-            silent = False
-            for fault in self._sensor_faults(time_s, room):
-                index = self.scenario.faults.index(fault)
-                if fault.kind == "sensor_silent":
-                    silent = True
-                elif fault.kind == "sensor_nan":
-                    value = math.nan
-                elif fault.kind == "sensor_freeze":
-                    value = self._frozen.setdefault(index, value)
-                else:  # sensor_drift
-                    begin = self.windows[index][0]
-                    value += fault.params["rate_k_per_h"] * (time_s - begin) / 3600.0
+            reading = self.schedule.reading(room, time_s, float(measured[i]))
+            silent = reading is None
+            value = math.nan if silent else reading
             self._episode(
                 f"silent:{room}",
                 silent,
@@ -713,9 +816,6 @@ class FaultInjector:
                 "sensor_node",
                 f"{room}: reading dropped: {reason}",
             )
-
-    def _sensor_faults(self, time_s: float, room: str) -> list[Fault]:
-        return [f for kind in _SENSOR_KINDS for f in self._active(kind, time_s, room)]
 
     def meter_works(self, time_s: float) -> bool:
         """False while the heat meter is stopped (no sample stamped ``time_s``)."""
@@ -751,12 +851,7 @@ class FaultInjector:
 
     def before_step(self, time_s: float) -> None:
         """Set the plant's solar gain factor for the raw step from ``time_s``."""
-        factor = np.ones(len(self.rooms))
-        for fault in self._active("blinds_opened", time_s):
-            if fault.room is None:
-                factor *= fault.params["factor"]
-            else:
-                factor[self._room_index[fault.room]] *= fault.params["factor"]
+        factor = self.schedule.solar_factor(time_s)
         if not np.array_equal(factor, self._solar_factor):
             self._solar_factor = factor
             self.plant.solar_gain_factor = 1.0 if np.all(factor == 1.0) else factor
@@ -813,9 +908,7 @@ class FaultInjector:
                 nan = np.full(self.config.horizon_steps, math.nan)
                 return nan, nan.copy(), time_s - 1e9  # as mpc_node without any forecast
             return self._last_forecast
-        ambient = np.asarray(ambient_c, dtype=float)
-        for fault in self._active("forecast_jump", time_s):
-            ambient = ambient + fault.params["offset_k"]
+        ambient = np.asarray(ambient_c, dtype=float) + self.schedule.forecast_offset_k(time_s)
         self._last_forecast = (ambient, np.asarray(ghi_w_m2, dtype=float), time_s)
         return self._last_forecast
 
@@ -894,29 +987,16 @@ class FaultInjector:
                 self._restarted.add(index)
                 self.controller = copy.deepcopy(self._pristine)
                 self._history_since = time_s
-                self._solver_saved = None
+                self._solver.forget()
                 self.log.append(
                     (time_s, "info", "mpc_node", "started: model loaded, history empty")
                 )
         return False
 
     def _solver_window(self, time_s: float) -> None:
-        """Give the MPC's solver the tiny time limit inside the window, restore it after."""
+        """Give the MPC's solver the fault's time limit inside the window, restore it after."""
         mpc = getattr(self.controller, "controller", None)
-        if not isinstance(mpc, MpcController):
-            return
-        active = self._active("solver_time_limit", time_s)
-        if active and self._solver_saved is None:
-            # MpcController builds its solvers lazily from its config: swap in fresh ones
-            # with the tiny limit and keep the originals (and their warm starts) for later.
-            self._solver_saved = (mpc, mpc.config, mpc._affine_solver, mpc._convex_solver)
-            mpc.config = replace(mpc.config, time_limit_s=active[0].params["time_limit_s"])
-            mpc._affine_solver = None
-            mpc._convex_solver = None
-        elif not active and self._solver_saved is not None:
-            owner, config, affine, convex = self._solver_saved
-            owner.config, owner._affine_solver, owner._convex_solver = config, affine, convex
-            self._solver_saved = None
+        self._solver.apply(mpc, self.schedule.solver_time_limit_s(time_s))
 
     # -- end -------------------------------------------------------------------------------
     def finish(self, dataset: Dataset) -> FaultRecord:

@@ -179,7 +179,7 @@ def simulate(
                     valid = injector.energy_valid() and valid
                 nan = np.full(len(rooms), math.nan)
                 history.add_energy(
-                    time_s - energy.period_s,
+                    time_s - config.step_s,
                     energy.energy_j if valid else nan,
                     energy.valve_duty if valid else nan,
                     supply if valid else math.nan,

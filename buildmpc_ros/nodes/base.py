@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import rclpy
@@ -69,6 +70,48 @@ class BuildmpcNode(Node):
 
     def now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def episode(self, key: str, active: bool, onset: str, recovery: str) -> None:
+        """Log ``onset`` (warning) when condition ``key`` starts, ``recovery`` when it ends."""
+        episodes = self.__dict__.setdefault("_episodes", {})
+        if active and not episodes.get(key, False):
+            self.get_logger().warning(onset)
+        elif not active and episodes.get(key, False):
+            self.get_logger().info(recovery)
+        episodes[key] = active
+
+
+def fault_schedule(
+    node: BuildmpcNode, params: dict[str, Any], room_names: list[str], run_start: str = ""
+) -> Any:
+    """The fault scenario this node plays (``faults.scenario_file``), or None.
+
+    ``faults.run_start`` (ISO 8601) is the origin of starts given in hours (default
+    ``run_start``, the plant's own start time). Raises :class:`ConfigError` for an invalid
+    scenario.
+    """
+    from buildmpc_ros.core.config import parse_time
+    from buildmpc_ros.core.faults import FaultScenario, FaultSchedule
+
+    faults = params.get("faults", {})
+    path = faults.get("scenario_file", "")
+    if not path:
+        return None
+    name = node.get_name()
+    try:
+        scenario = FaultScenario.from_yaml(Path(path))
+        start = faults.get("run_start", "") or run_start
+        if not start and any(not isinstance(f.start, str) for f in scenario.faults):
+            raise ValueError("faults.run_start is needed for fault starts given in hours")
+        schedule = FaultSchedule(scenario, room_names, parse_time(start) if start else 0.0)
+    except ValueError as error:
+        raise ConfigError(f"{name}: faults.scenario_file {path}: {error}") from None
+    mine = FaultSchedule.NODE_KINDS.get(name, ())
+    played = [f.label for f in scenario.faults if f.kind in mine]
+    node.get_logger().info(
+        f"fault scenario {path}: playing {', '.join(played) if played else 'none of its faults'}"
+    )
+    return schedule
 
 
 def stamp_to_s(stamp: Any) -> float:

@@ -116,10 +116,13 @@ def room_energy_msg(
     supply_c: float,
     mode: int,
     valid: bool,
+    step_s: float,
 ) -> RoomEnergy:
+    """The energy of the control step ``[time_s - step_s, time_s)``; ``energy.period_s`` is
+    the metered time within it (shorter when meter samples are missing)."""
     return RoomEnergy(
         header=header(time_s),
-        period_start=s_to_stamp(time_s - energy.period_s),
+        period_start=s_to_stamp(time_s - step_s),
         period_s=float(energy.period_s),
         room_names=list(rooms),
         energy_j=[float(v) for v in energy.energy_j],

@@ -5,7 +5,9 @@ stamp (the valve states that held during the meter's period), allocates the mete
 the open valves in proportion to their design mass flows (the paper's
 Q_i = Q_total m_i b_i / Σ_j m_j b_j) and publishes ``/rooms/energy`` (``RoomEnergy``) at every
 control instant, integrated over the control step. A room whose valve stayed closed gets
-exactly zero.
+exactly zero. When the meter sample of a control instant never comes (a message of a later
+raw step arrives first), the step is closed with what it has, flagged invalid: its energy
+must not leak into the next step.
 """
 
 from __future__ import annotations
@@ -44,9 +46,13 @@ class EnergyEstimatorNode(BuildmpcNode):
         self._supply_weight = 0.0
         self._mode = HeatMeter.MODE_OFF
         self._valid = True
+        self._open_instant: float | None = None  # control instant seen but not yet closed
+        self._last_closed_s = -math.inf
 
     def on_meter(self, message: HeatMeter) -> None:
-        self._meters[stamp_to_s(message.header.stamp)] = message
+        stamp_s = stamp_to_s(message.header.stamp)
+        self.close_overdue(stamp_s)
+        self._meters[stamp_s] = message
         self.match()
 
     def on_valves(self, message: ValveStates) -> None:
@@ -55,8 +61,20 @@ class EnergyEstimatorNode(BuildmpcNode):
         except MessageError as error:
             self.get_logger().warning(f"dropped: {error}", throttle_duration_sec=60.0)
             return
+        self.close_overdue(stamp_s)
         self._valves[stamp_s] = states
         self.match()
+
+    def close_overdue(self, stamp_s: float) -> None:
+        """Close the step of a control instant whose meter sample did not come."""
+        open_s = self._open_instant
+        if open_s is not None and stamp_s > open_s:
+            self._open_instant = None
+            if open_s > self._last_closed_s and self.estimator.pending_period_s > 0:
+                self._valid = False
+                self.publish(open_s)
+        if self.config.is_control_instant(stamp_s) and stamp_s > self._last_closed_s:
+            self._open_instant = stamp_s
 
     def match(self) -> None:
         for stamp_s in sorted(set(self._meters) & set(self._valves)):
@@ -82,10 +100,13 @@ class EnergyEstimatorNode(BuildmpcNode):
         energy = self.estimator.close_step()
         supply = self._supply_sum / self._supply_weight if self._supply_weight else math.nan
         valid = self._valid and energy.period_s >= self.config.step_s - 1e-6
-        message = room_energy_msg(stamp_s, self.rooms, energy, supply, self._mode, valid)
+        message = room_energy_msg(
+            stamp_s, self.rooms, energy, supply, self._mode, valid, self.config.step_s
+        )
         self.publisher.publish(message)
         self._supply_sum = self._supply_weight = 0.0
         self._valid = True
+        self._last_closed_s = max(self._last_closed_s, stamp_s)
 
 
 def main(args=None) -> int:

@@ -6,6 +6,10 @@ ambient temperature and global horizontal irradiance of each of the next ``horiz
 control steps, from the weather file (``forecast.weather_file``, default the packaged PVGIS
 typical year), with an optional seeded error model (``forecast.error.model``: none, gaussian,
 persistence).
+
+Faults (``faults.scenario_file``, starts in hours from ``faults.run_start``): it issues no
+forecast while ``forecast_stopped`` lasts and adds ``offset_k`` to the ambient forecast while
+``forecast_jump`` does; logged at onset and end.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from buildmpc_ros.nodes.base import (
     RELIABLE_QOS,
     BuildmpcNode,
     ConfigError,
+    fault_schedule,
     run_node,
     s_to_stamp,
     stamp_to_s,
@@ -46,6 +51,7 @@ class ForecastNode(BuildmpcNode):
         except (ValueError, TypeError, OSError) as error:
             raise ConfigError(f"forecast: {error}") from None
         self.error_model = error.model
+        self.faults = fault_schedule(self, params, self.config.room_names)
         self.publisher = self.create_publisher(
             WeatherForecast, topics.WEATHER_FORECAST, RELIABLE_QOS
         )
@@ -66,6 +72,21 @@ class ForecastNode(BuildmpcNode):
             return
         self._last_issued = instant
         ambient, ghi = self.forecaster.forecast(instant)
+        if self.faults is not None:
+            stopped = self.faults.forecast_stopped(instant)
+            offset_k = self.faults.forecast_offset_k(instant)
+            self.episode(
+                "stopped", stopped, "fault: forecasts stopped", "fault over: forecasts again"
+            )
+            self.episode(
+                "jump",
+                offset_k != 0.0,
+                f"fault: ambient forecast off by {offset_k:+g} K",
+                "fault over: ambient forecast right again",
+            )
+            if stopped:
+                return
+            ambient = ambient + offset_k
         self.publisher.publish(
             WeatherForecast(
                 header=header(instant),

@@ -10,6 +10,9 @@ the first duty cycles on ``/control/duty_cycles`` and the plan on ``/mpc/plan``.
 solver fails, hits ``mpc.time_limit_s``, the inputs are stale or missing, or the model does not
 fit, it publishes the hysteresis law on the latest measurement instead, flagged as fallback;
 it logs once at the onset and once at recovery.
+
+Faults (``faults.scenario_file``, starts in hours from ``faults.run_start``): it plays
+``solver_time_limit`` (the solver gets the fault's time limit inside the window).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from rclpy.clock import Clock, ClockType
 
 from buildmpc_ros.bags import topics
 from buildmpc_ros.core.config import LoopConfig
+from buildmpc_ros.core.faults import SolverTimeLimit
 from buildmpc_ros.core.history import DatasetBuilder
 from buildmpc_ros.core.models.files import load_model
 from buildmpc_ros.core.mpc.policy import MpcPolicy, MpcSettings, forecast_at
@@ -34,7 +38,14 @@ from buildmpc_ros.msg import (
     WeatherForecast,
     WeatherObservation,
 )
-from buildmpc_ros.nodes.base import RELIABLE_QOS, BuildmpcNode, ConfigError, run_node, stamp_to_s
+from buildmpc_ros.nodes.base import (
+    RELIABLE_QOS,
+    BuildmpcNode,
+    ConfigError,
+    fault_schedule,
+    run_node,
+    stamp_to_s,
+)
 from buildmpc_ros.nodes.convert import (
     MessageError,
     duty_msg,
@@ -50,6 +61,10 @@ _STATUS = {
     "failed": MpcPlan.STATUS_FAILED,
     "time_limit": MpcPlan.STATUS_TIME_LIMIT,
 }
+
+#: Forecasts and energy estimates kept by stamp: a few steps' worth, so that stamps that never
+#: come due (far apart or out of order) cannot pile up.
+_MAX_KEPT = 8
 
 
 class MpcNode(BuildmpcNode):
@@ -71,6 +86,8 @@ class MpcNode(BuildmpcNode):
             raise ConfigError(f"mpc_node: {error}") from None
         building = self.config.building
         self.rooms = self.config.room_names
+        self.faults = fault_schedule(self, params, self.rooms)
+        self._solver_limit = SolverTimeLimit()
         self.history = DatasetBuilder(
             self.rooms,
             self.config.step_s,
@@ -103,14 +120,37 @@ class MpcNode(BuildmpcNode):
         self.create_timer(0.05, self.on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # -- inputs -------------------------------------------------------------------------
+    def off_clock(self, what: str, *stamps_s: float) -> bool:
+        """Whether a stamp lies more than a control step ahead of the node clock or before the
+        history kept (it would hold a history row or weather sum of its own, or make a decision
+        for a long gone instant); logs it. Not checked until the clock runs (sim time before
+        the first /clock)."""
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns == 0:
+            return False
+        now_s = now_ns * 1e-9
+        oldest_s = now_s - (self.history.max_rows + 1) * self.config.step_s
+        for stamp_s in stamps_s:
+            if not oldest_s <= stamp_s <= now_s + self.config.step_s:
+                self.get_logger().warning(
+                    f"dropped: {what} stamped {stamp_s:.0f} s, the clock is at {now_s:.0f} s",
+                    throttle_duration_sec=60.0,
+                )
+                return True
+        return False
+
     def on_states(self, message: RoomStates) -> None:
         try:
             time_s, temperature = room_states_from_msg(message, self.rooms)
         except MessageError as error:
             self.get_logger().warning(f"dropped: {error}", throttle_duration_sec=60.0)
             return
+        if self.off_clock("RoomStates", time_s):
+            return
         if self._first_instant is None:
             self._first_instant = time_s
+        if self._pending is not None and self._pending[0] < time_s:
+            self.decide()  # the next step began: decide the pending one with what there is
         self.history.add_room_states(time_s, temperature)
         self._pending = (time_s, temperature)
         self._pending_since = time.monotonic()
@@ -128,6 +168,8 @@ class MpcNode(BuildmpcNode):
             self.get_logger().warning(f"dropped: {error}", throttle_duration_sec=60.0)
             return
         stamp_s = stamp_to_s(message.header.stamp)
+        if self.off_clock("RoomEnergy", stamp_s, stamp_to_s(message.period_start)):
+            return
         nan = np.full(len(self.rooms), math.nan)
         self.history.add_energy(
             stamp_to_s(message.period_start),
@@ -138,6 +180,8 @@ class MpcNode(BuildmpcNode):
         )
         self._energy = {k: v for k, v in self._energy.items() if k > stamp_s - 3600.0}
         self._energy[stamp_s] = message
+        while len(self._energy) > _MAX_KEPT:  # the earliest received goes
+            del self._energy[next(iter(self._energy))]
         if stamp_s >= self._last_energy_s:
             self._last_energy_s = stamp_s
             self._last_mode = int(message.mode)
@@ -150,19 +194,25 @@ class MpcNode(BuildmpcNode):
         if (
             count < self.config.horizon_steps
             or len(message.global_horizontal_irradiance_w_m2) != count
-            or abs(message.step_s - self.config.step_s) > 1e-6
+            or not abs(message.step_s - self.config.step_s) <= 1e-6  # NaN too
         ):
             self.get_logger().warning(
                 "dropped a forecast that does not cover the horizon at the control step",
                 throttle_duration_sec=60.0,
             )
             return
+        if self.off_clock("WeatherForecast", start_s):
+            return
         self._forecasts = {k: v for k, v in self._forecasts.items() if k > start_s - 3600.0}
         self._forecasts[start_s] = message
+        while len(self._forecasts) > _MAX_KEPT:  # the earliest received goes
+            del self._forecasts[next(iter(self._forecasts))]
         self.try_decide()
 
     def on_weather(self, message: WeatherObservation) -> None:
         stamp_s = stamp_to_s(message.header.stamp)
+        if self.off_clock("WeatherObservation", stamp_s):
+            return
         self.history.add_weather(
             stamp_s, message.ambient_temperature_c, message.global_horizontal_irradiance_w_m2
         )
@@ -212,6 +262,15 @@ class MpcNode(BuildmpcNode):
         else:  # never had a forecast: the controller sees a stale one and falls back
             nan = np.full(self.config.horizon_steps, math.nan)
             forecast = forecast_at(self.config, time_s - 1e9, nan, nan, supply, mode)
+        if self.faults is not None:
+            limit_s = self.faults.solver_time_limit_s(time_s)
+            self._solver_limit.apply(self.policy.controller, limit_s)
+            self.episode(
+                "solver",
+                limit_s is not None,
+                f"fault: solver time limit {limit_s} s",
+                "fault over: solver time limit restored",
+            )
         decision = self.policy.step(time_s, self.history, forecast, mode)
         if decision.fallback_started:
             self.get_logger().warning(f"fallback to hysteresis: {decision.fallback_reason}")

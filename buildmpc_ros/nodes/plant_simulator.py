@@ -10,6 +10,12 @@ Time (``plant.time_mode``): ``sim`` runs in lock step: after publishing step t t
 for the valve command stamped t, then advances; if none arrives within
 ``plant.command_timeout_s`` of wall time, the command counts as lost and the valves hold their
 state. ``wall`` advances on a wall-time timer, ``plant.wall_rate`` sim seconds per second.
+
+Faults (``faults.scenario_file``, see :mod:`buildmpc_ros.core.faults`): the plant plays the
+lost valve link (commands ignored and counted lost, valves hold), the sensors (frozen,
+drifting, NaN or silent readings), readings stamped in the past (clock jump), the stopped
+heat meter (no ``/plant/heat_meter``) and opened blinds (solar gains multiplied); starts in
+hours count from ``plant.start_time``. It logs each at onset and at its end.
 The run ends after ``plant.duration_days`` (0: never); with ``plant.exit_when_finished`` the
 process then exits (once every subscriber has acknowledged its last messages).
 
@@ -31,10 +37,18 @@ from sensor_msgs.msg import Temperature
 
 from buildmpc_ros.bags import topics
 from buildmpc_ros.core.config import LoopConfig, parse_time
+from buildmpc_ros.core.faults import SENSOR_KINDS
 from buildmpc_ros.core.plant import PlantStep, ThermalPlant
 from buildmpc_ros.core.weather import default_weather, load_pvgis_tmy
 from buildmpc_ros.msg import HeatMeter, ValveStates, WeatherObservation
-from buildmpc_ros.nodes.base import RELIABLE_QOS, BuildmpcNode, ConfigError, run_node, s_to_stamp
+from buildmpc_ros.nodes.base import (
+    RELIABLE_QOS,
+    BuildmpcNode,
+    ConfigError,
+    fault_schedule,
+    run_node,
+    s_to_stamp,
+)
 from buildmpc_ros.nodes.convert import MessageError, header, valves_from_msg, valves_msg
 
 TIME_MODES = ("sim", "wall")
@@ -50,7 +64,7 @@ class PlantSimulatorNode(BuildmpcNode):
             self.time_mode = plant.get("time_mode", "sim")
             if self.time_mode not in TIME_MODES:
                 raise ValueError(f"plant.time_mode must be one of {TIME_MODES}")
-            self.command_timeout_s = float(plant.get("command_timeout_s", 10.0))
+            self.command_timeout_s = float(plant.get("command_timeout_s", 20.0))
             if not self.command_timeout_s > 0:
                 raise ValueError("plant.command_timeout_s must be > 0")
             self.startup_wait_s = float(plant.get("startup_wait_s", 0.0))
@@ -70,6 +84,9 @@ class PlantSimulatorNode(BuildmpcNode):
         except (ValueError, OSError) as error:
             raise ConfigError(f"plant_simulator: {error}") from None
         self.rooms = self.config.room_names
+        self.faults = fault_schedule(
+            self, params, self.rooms, plant.get("start_time", "2025-01-10T00:00:00Z")
+        )
         self.valves = np.zeros(len(self.rooms), dtype=bool)
         self.lost_commands = 0
         self.steps = 0
@@ -131,10 +148,21 @@ class PlantSimulatorNode(BuildmpcNode):
         except MessageError as error:
             self.get_logger().warning(f"dropped: {error}", throttle_duration_sec=60.0)
             return
+        lost = self.faults is not None and self.faults.link_lost(self.time_s)
+        self.episode(
+            "link",
+            lost,
+            "fault: valve link lost; commands do not arrive, valves hold",
+            "fault over: valve commands arrive again",
+        )
         if self.time_mode == "wall":
-            self.valves = valves
+            if not lost:
+                self.valves = valves
         elif self._waiting and abs(stamp_s - self.time_s) < 1e-3:
-            self.valves = valves
+            if lost:
+                self.lost_commands += 1
+            else:
+                self.valves = valves
             self.advance()
 
     def on_watchdog(self) -> None:
@@ -152,6 +180,9 @@ class PlantSimulatorNode(BuildmpcNode):
     def advance(self) -> None:
         if self.finished:
             return
+        if self.faults is not None:
+            factor = self.faults.solar_factor(self.time_s)
+            self.plant.solar_gain_factor = 1.0 if np.all(factor == 1.0) else factor
         self._last_step = self.plant.step(self.valves)
         self.steps += 1
         self.publish_outputs()
@@ -176,13 +207,20 @@ class PlantSimulatorNode(BuildmpcNode):
         step = self._last_step
         measured = self.plant.measure() if step is None else step.measured_temperature_c
         noise_var = self.config.building.sensor_noise_k**2
+        faults = self.faults
+        stamp_s = time_s if faults is None else faults.reading_stamp_s(time_s)
         for room, publisher, value in zip(self.rooms, self.temperature_pubs, measured, strict=True):
+            reading = float(value) if faults is None else faults.reading(room, time_s, value)
+            if reading is None:  # silent sensor
+                continue
             publisher.publish(
-                Temperature(
-                    header=header(time_s, room), temperature=float(value), variance=noise_var
-                )
+                Temperature(header=header(stamp_s, room), temperature=reading, variance=noise_var)
             )
-        self.meter_pub.publish(self.meter_message(time_s, step))
+        meter_stopped = faults is not None and faults.meter_stopped(time_s)
+        if not meter_stopped:
+            self.meter_pub.publish(self.meter_message(time_s, step))
+        if faults is not None:
+            self.log_faults(time_s, meter_stopped)
         applied = self.valves if step is None else step.valve_open
         self.valve_pub.publish(valves_msg(time_s, self.rooms, applied))
         ambient, ghi = self.plant.weather_now()
@@ -196,6 +234,34 @@ class PlantSimulatorNode(BuildmpcNode):
         if self.time_mode == "sim":
             self._waiting = True
             self._waiting_since_s = self._wall.now().nanoseconds * 1e-9
+
+    def log_faults(self, time_s: float, meter_stopped: bool) -> None:
+        faults = self.faults
+        self.episode(
+            "meter", meter_stopped, "fault: heat meter stopped", "fault over: heat meter back"
+        )
+        jump_s = time_s - faults.reading_stamp_s(time_s)
+        self.episode(
+            "clock",
+            jump_s > 0,
+            f"fault: readings stamped {jump_s:.0f} s in the past",
+            "fault over: reading stamps right again",
+        )
+        factor = faults.solar_factor(time_s)
+        self.episode(
+            "blinds",
+            bool(np.any(factor != 1.0)),
+            f"fault: blinds opened, solar gains x{factor.tolist()}",
+            "fault over: blinds closed",
+        )
+        for room in self.rooms:
+            sensor = [f.kind for kind in SENSOR_KINDS for f in faults.active(kind, time_s, room)]
+            self.episode(
+                f"sensor:{room}",
+                bool(sensor),
+                f"fault: sensor of {room}: {', '.join(sensor)}",
+                f"fault over: sensor of {room} healthy",
+            )
 
     def meter_message(self, time_s: float, step: PlantStep | None) -> HeatMeter:
         if step is None:  # nothing metered yet

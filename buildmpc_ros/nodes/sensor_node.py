@@ -4,8 +4,10 @@ Subscribes ``/plant/rooms/<room>/temperature`` (``sensor_msgs/Temperature``) for
 the building and publishes ``/rooms/state`` (``RoomStates``) at every control instant: the mean
 of the valid readings of the step, with a quality flag per room (NaN/inf, out of range, stale,
 frozen, missing). A step closes as soon as every room has reported for the control instant;
-if a room stays silent, it closes ``completion_timeout_s`` of wall time after the first
-reading of that instant, with the silent room flagged.
+if a room stays silent, it closes ``completion_timeout_s`` of wall time after the instant
+began (the node clock reached it, or the first reading stamped at it arrived), with the
+silent room flagged. So a step closes even when no reading of the instant comes at all
+(every sensor silent, or readings stamped in the past after a clock jump).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import time
 
 from rclpy.clock import Clock, ClockType
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Temperature
 
 from buildmpc_ros.bags import topics
@@ -56,6 +59,19 @@ class SensorNode(BuildmpcNode):
         self._last_closed = -float("inf")
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self.on_watchdog, clock=wall)
+        if self.get_parameter("use_sim_time").value:
+            self.create_subscription(ClockMsg, topics.CLOCK, self.on_clock, RELIABLE_QOS)
+
+    def on_clock(self, message: ClockMsg) -> None:
+        now_s = stamp_to_s(message.clock)
+        if self.config.is_control_instant(now_s):
+            self.begin_instant(now_s)
+
+    def begin_instant(self, instant_s: float) -> None:
+        if self._pending_instant is None and instant_s > self._last_closed:
+            self._pending_instant = instant_s
+            self._reported = set()
+            self._first_reading_wall = time.monotonic()
 
     def on_reading(self, room: str, message: Temperature) -> None:
         stamp_s = stamp_to_s(message.header.stamp)
@@ -73,13 +89,11 @@ class SensorNode(BuildmpcNode):
                 f"{room}: reading dropped: {reason}", throttle_duration_sec=60.0
             )
         if self.config.is_control_instant(stamp_s):
-            if self._pending_instant is None:
-                self._pending_instant = stamp_s
-                self._reported = set()
-                self._first_reading_wall = time.monotonic()
-            self._reported.add(room)
-            if self._reported == set(self.rooms):
-                self.close(stamp_s)
+            self.begin_instant(stamp_s)
+            if self._pending_instant == stamp_s:
+                self._reported.add(room)
+                if self._reported == set(self.rooms):
+                    self.close(stamp_s)
 
     def on_watchdog(self) -> None:
         if self._pending_instant is None:

@@ -44,7 +44,7 @@ class ValveDriverNode(BuildmpcNode):
                 ),
             )
             self.tick_source = pwm.get("tick_source", "plant")
-            self.duty_timeout_s = float(pwm.get("duty_timeout_s", 1.0))
+            self.duty_timeout_s = float(pwm.get("duty_timeout_s", 15.0))
             if self.tick_source not in TICK_SOURCES:
                 raise ValueError(f"pwm.tick_source must be one of {TICK_SOURCES}")
         except ValueError as error:

@@ -29,11 +29,12 @@ NODE_DEFAULTS = {
             "duration_days": 0.0,
             "seed": 0,
             "time_mode": "sim",
-            "command_timeout_s": 10.0,
+            "command_timeout_s": 20.0,
             "startup_wait_s": 10.0,
             "exit_when_finished": False,
             "wall_rate": 1.0,
-        }
+        },
+        "faults": {"scenario_file": ""},
     },
     "sensor_node": {
         "sensor": {
@@ -53,10 +54,11 @@ NODE_DEFAULTS = {
                 "ghi_sigma_fraction": 0.1,
                 "seed": 0,
             },
-        }
+        },
+        "faults": {"scenario_file": "", "run_start": ""},
     },
     "valve_driver": {
-        "pwm": {"min_on_s": 0.0, "min_off_s": 0.0, "tick_source": "plant", "duty_timeout_s": 1.0}
+        "pwm": {"min_on_s": 0.0, "min_off_s": 0.0, "tick_source": "plant", "duty_timeout_s": 15.0}
     },
     "hysteresis_controller": {
         "hysteresis": {"band_k": 1.0, "setpoint_source": "occupant", "mode": "auto"}
@@ -69,7 +71,8 @@ NODE_DEFAULTS = {
             "time_limit_s": 10.0,
             "max_input_age_s": 600.0,
             "input_timeout_s": 2.0,
-        }
+        },
+        "faults": {"scenario_file": "", "run_start": ""},
     },
     "bag_recorder": {
         "recorder": {

@@ -60,6 +60,9 @@ class LoopOptions:
     seed : int
     model : path or None
         Model file for the MPC.
+    faults : path or None
+        Fault scenario (YAML, see :mod:`buildmpc_ros.core.faults`) the nodes play; starts in
+        hours count from ``start``. ``controller_restart`` is not played by the nodes.
     extra : dict
         More parameter overrides for every node (nested dict).
     """
@@ -72,6 +75,7 @@ class LoopOptions:
     output: Path | None = None
     seed: int = 0
     model: Path | None = None
+    faults: Path | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -86,6 +90,16 @@ class LoopOptions:
         if self.controller == "mpc" and self.model is None:
             raise ValueError("the mpc controller needs a model file (--model)")
         parse_time(self.start)
+        if self.faults is not None:
+            from buildmpc_ros.core.faults import FaultScenario
+
+            scenario = FaultScenario.from_yaml(Path(self.faults))
+            restart = [f.label for f in scenario.faults if f.kind == "controller_restart"]
+            if restart:
+                raise ValueError(
+                    f"{self.faults}: controller_restart is not played by the nodes; restart "
+                    "the mpc_node process instead, or run it in buildmpc faults"
+                )
 
 
 @dataclass
@@ -123,6 +137,11 @@ def _shared_overrides(options: LoopOptions) -> dict[str, Any]:
     shared: dict[str, Any] = {}
     if options.season != "auto":
         shared["building"] = {"mode_policy": options.season}
+    if options.faults is not None:
+        shared["faults"] = {
+            "scenario_file": str(Path(options.faults).resolve()),
+            "run_start": options.start,
+        }
     return _merge(shared, options.extra)
 
 

@@ -34,6 +34,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--overwrite", action="store_true", help="replace an existing bag")
     parser.add_argument("--seed", type=int, default=0, help="seed of sensor and meter noise")
+    parser.add_argument(
+        "--faults",
+        type=Path,
+        help="fault scenario YAML the nodes play (starts in hours count from --start)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--json", type=Path, help="also write the KPIs as JSON to this file")
     parser.set_defaults(handler=handle)
@@ -60,6 +65,7 @@ def handle(args: argparse.Namespace) -> int:
         output=output,
         seed=args.seed,
         model=args.model,
+        faults=args.faults,
         **({"config": args.config} if args.config else {}),
     )
     config = read_loop_config(options)

@@ -56,7 +56,7 @@ NODES = (
     "bag_recorder",
     "plant_simulator",
 )
-DEFAULT_MODEL = Path("bags/models/armax_apartment.npz")
+DEFAULT_MODEL = Path("bags/models/armax_apartment_year.npz")
 #: Sim days after which imports, first solves and buffers have settled: the RSS reference.
 WARMUP_DAYS = 1.0
 
