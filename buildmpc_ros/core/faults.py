@@ -53,7 +53,7 @@ forecast_stopped   no new forecast; the          stale → MPC fallback "stale f
                    stamped when issued           (``max_input_age_s`` 600 s < step 1800 s);
                                                  log at onset and recovery, DutyCycles.
                                                  fallback, MpcPlan.fallback_reason (mpc_node
-                                                 uses a NaN forecast 1e9 s old: same result).
+                                                 keeps the last forecast it got).
 forecast_jump      ambient forecast              nothing detects it; the MPC plans on it.
                    + ``offset_k``
 blinds_opened      plant: solar gains            nothing detects it; rooms warmer than the
@@ -71,6 +71,12 @@ clock_jump_back    stamps of the readings        sensor_node drops readings stam
                    ``seconds`` in the past       its last closed step (warning); rooms STALE,
                                                  values held, no crash; gate as sensor_nan.
 ================== ============================= ============================================
+
+The nodes play the same faults themselves (``faults.scenario_file``, through
+:class:`FaultSchedule`): plant_simulator the valve link, sensors, reading stamps, heat meter
+and blinds; forecast_node the forecasts; mpc_node the solver time limit. A
+``controller_restart`` is a restart of the mpc_node process. ``test/tools/test_faults_graph.py``
+shows the node graph under a scenario giving this loop's run, bit for bit.
 
 The MPC's fallback is logged once at onset ("fallback to hysteresis: <reason>") and once at
 recovery ("MPC recovered from fallback") from ``ControlDecision.fallback_started`` /

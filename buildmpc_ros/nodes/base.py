@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -70,6 +71,24 @@ class BuildmpcNode(Node):
 
     def now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def off_clock(
+        self, what: str, stamp_s: float, ahead_s: float, behind_s: float = math.inf
+    ) -> bool:
+        """Whether ``stamp_s`` lies more than ``ahead_s`` ahead of the node clock or more than
+        ``behind_s`` behind it; logs the drop. Unchecked until the clock runs (sim time before
+        the first /clock): without a clock there is nothing to judge a stamp by."""
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns == 0:
+            return False
+        now_s = now_ns * 1e-9
+        if now_s - behind_s <= stamp_s <= now_s + ahead_s:
+            return False
+        self.get_logger().warning(
+            f"dropped: {what} stamped {stamp_s:.0f} s, the clock is at {now_s:.0f} s",
+            throttle_duration_sec=60.0,
+        )
+        return True
 
     def episode(self, key: str, active: bool, onset: str, recovery: str) -> None:
         """Log ``onset`` (warning) when condition ``key`` starts, ``recovery`` when it ends."""

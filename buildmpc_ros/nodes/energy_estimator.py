@@ -5,9 +5,10 @@ stamp (the valve states that held during the meter's period), allocates the mete
 the open valves in proportion to their design mass flows (the paper's
 Q_i = Q_total m_i b_i / Σ_j m_j b_j) and publishes ``/rooms/energy`` (``RoomEnergy``) at every
 control instant, integrated over the control step. A room whose valve stayed closed gets
-exactly zero. When the meter sample of a control instant never comes (a message of a later
-raw step arrives first), the step is closed with what it has, flagged invalid: its energy
-must not leak into the next step.
+exactly zero. Samples stamped more than a control step ahead of the node clock are dropped
+(they would hold the pairing buffers). When the meter sample of a control instant never
+comes (a message of a later raw step arrives first), the step is closed with what it has,
+flagged invalid: its energy must not leak into the next step.
 """
 
 from __future__ import annotations
@@ -51,6 +52,8 @@ class EnergyEstimatorNode(BuildmpcNode):
 
     def on_meter(self, message: HeatMeter) -> None:
         stamp_s = stamp_to_s(message.header.stamp)
+        if self.off_clock("HeatMeter", stamp_s, self.config.step_s):
+            return
         self.close_overdue(stamp_s)
         self._meters[stamp_s] = message
         self.match()
@@ -60,6 +63,8 @@ class EnergyEstimatorNode(BuildmpcNode):
             stamp_s, states = valves_from_msg(message, self.rooms)
         except MessageError as error:
             self.get_logger().warning(f"dropped: {error}", throttle_duration_sec=60.0)
+            return
+        if self.off_clock("ValveStates", stamp_s, self.config.step_s):
             return
         self.close_overdue(stamp_s)
         self._valves[stamp_s] = states

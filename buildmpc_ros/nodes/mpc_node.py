@@ -120,24 +120,12 @@ class MpcNode(BuildmpcNode):
         self.create_timer(0.05, self.on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # -- inputs -------------------------------------------------------------------------
-    def off_clock(self, what: str, *stamps_s: float) -> bool:
+    def stale_or_ahead(self, what: str, *stamps_s: float) -> bool:
         """Whether a stamp lies more than a control step ahead of the node clock or before the
         history kept (it would hold a history row or weather sum of its own, or make a decision
-        for a long gone instant); logs it. Not checked until the clock runs (sim time before
-        the first /clock)."""
-        now_ns = self.get_clock().now().nanoseconds
-        if now_ns == 0:
-            return False
-        now_s = now_ns * 1e-9
-        oldest_s = now_s - (self.history.max_rows + 1) * self.config.step_s
-        for stamp_s in stamps_s:
-            if not oldest_s <= stamp_s <= now_s + self.config.step_s:
-                self.get_logger().warning(
-                    f"dropped: {what} stamped {stamp_s:.0f} s, the clock is at {now_s:.0f} s",
-                    throttle_duration_sec=60.0,
-                )
-                return True
-        return False
+        for a long gone instant)."""
+        behind_s = (self.history.max_rows + 1) * self.config.step_s
+        return any(self.off_clock(what, t, self.config.step_s, behind_s) for t in stamps_s)
 
     def on_states(self, message: RoomStates) -> None:
         try:
@@ -145,7 +133,7 @@ class MpcNode(BuildmpcNode):
         except MessageError as error:
             self.get_logger().warning(f"dropped: {error}", throttle_duration_sec=60.0)
             return
-        if self.off_clock("RoomStates", time_s):
+        if self.stale_or_ahead("RoomStates", time_s):
             return
         if self._first_instant is None:
             self._first_instant = time_s
@@ -168,7 +156,7 @@ class MpcNode(BuildmpcNode):
             self.get_logger().warning(f"dropped: {error}", throttle_duration_sec=60.0)
             return
         stamp_s = stamp_to_s(message.header.stamp)
-        if self.off_clock("RoomEnergy", stamp_s, stamp_to_s(message.period_start)):
+        if self.stale_or_ahead("RoomEnergy", stamp_s, stamp_to_s(message.period_start)):
             return
         nan = np.full(len(self.rooms), math.nan)
         self.history.add_energy(
@@ -201,7 +189,7 @@ class MpcNode(BuildmpcNode):
                 throttle_duration_sec=60.0,
             )
             return
-        if self.off_clock("WeatherForecast", start_s):
+        if self.stale_or_ahead("WeatherForecast", start_s):
             return
         self._forecasts = {k: v for k, v in self._forecasts.items() if k > start_s - 3600.0}
         self._forecasts[start_s] = message
@@ -211,7 +199,7 @@ class MpcNode(BuildmpcNode):
 
     def on_weather(self, message: WeatherObservation) -> None:
         stamp_s = stamp_to_s(message.header.stamp)
-        if self.off_clock("WeatherObservation", stamp_s):
+        if self.stale_or_ahead("WeatherObservation", stamp_s):
             return
         self.history.add_weather(
             stamp_s, message.ambient_temperature_c, message.global_horizontal_irradiance_w_m2

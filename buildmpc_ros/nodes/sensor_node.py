@@ -75,6 +75,8 @@ class SensorNode(BuildmpcNode):
 
     def on_reading(self, room: str, message: Temperature) -> None:
         stamp_s = stamp_to_s(message.header.stamp)
+        if self.off_clock(f"{room}: reading", stamp_s, self.config.step_s):
+            return
         if stamp_s <= self._last_closed:
             self.get_logger().warning(
                 f"{room}: reading stamped {stamp_s:.0f} s is before the last closed step",

@@ -211,7 +211,7 @@ def write_params(options: SoakOptions, path: Path) -> None:
     path.write_text(yaml.safe_dump(document, sort_keys=False))
 
 
-class _Graph:
+class NodeProcesses:
     """The node processes, started and stopped together."""
 
     def __init__(self, params: Path, logs: Path) -> None:
@@ -220,14 +220,21 @@ class _Graph:
         self.processes: dict[str, subprocess.Popen] = {}
         self._files: list[Any] = []
 
-    def start(self, name: str) -> None:
-        log = open(self.logs / f"{name}.log", "w")  # noqa: SIM115 - closed in stop()
+    def start(self, name: str, log_name: str | None = None) -> None:
+        """Start node ``name`` (again, after a kill: its new process replaces the old)."""
+        log = open(self.logs / f"{log_name or name}.log", "w")  # noqa: SIM115 - see stop()
         self._files.append(log)
         self.processes[name] = subprocess.Popen(
             [str(executable(name)), "--ros-args", "--params-file", str(self.params)],
             stdout=log,
             stderr=subprocess.STDOUT,
         )
+
+    def kill(self, name: str) -> int:
+        """SIGKILL node ``name`` (no clean-up, as a crash); its exit code."""
+        process = self.processes.pop(name)
+        process.kill()
+        return process.wait()
 
     def dead(self) -> list[str]:
         return [name for name, p in self.processes.items() if p.poll() is not None]
@@ -251,7 +258,7 @@ class _Graph:
         return codes
 
 
-class _ClockWatch:
+class ClockWatch:
     """A small rclpy node of the soak itself: the sim time, from ``/clock``."""
 
     def __init__(self) -> None:
@@ -297,8 +304,8 @@ def run_graph(options: SoakOptions, params: Path, logs: Path) -> tuple[RssTrace,
     """Run the node processes until the plant exits; RSS trace, exit codes, wall time."""
     from buildmpc_ros.tools.progress import SimProgress
 
-    graph = _Graph(params, logs)
-    watch = _ClockWatch()
+    graph = NodeProcesses(params, logs)
+    watch = ClockWatch()
     trace = RssTrace()
     began = time.monotonic()
     total_s = options.end_s - options.start_s

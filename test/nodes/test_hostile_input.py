@@ -1,8 +1,7 @@
 """Hostile messages against the subscribers of mpc_node, plant_simulator and forecast_node: the
 node logs and drops, keeps running, and never publishes NaN or an out-of-range value
 (property-based, with hypothesis); and a flood of them leaves the nodes' buffers bounded
-(mpc_node, plant_simulator, energy_estimator). Two faults of sensor_node and energy_estimator
-under far-future stamps are kept at the end as strict xfails."""
+(mpc_node, plant_simulator, energy_estimator, sensor_node), far-future stamps included."""
 
 from __future__ import annotations
 
@@ -674,18 +673,23 @@ def _meter_and_valves(stamp: float) -> list[tuple[str, object]]:
     ]
 
 
-# Found by the floods above, in nodes this file does not fix: kept as strict xfails so that
-# they pass, and the marker has to go, once the nodes are fixed.
+# Far-future stamps once the node clock runs: dropped, so they cannot hold the buffers.
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=TimeoutError,
-    reason="energy_estimator drops the earliest unmatched stamps when its buffers are full: "
-    "120 meter samples stamped ahead push every real one out, no RoomEnergy comes again",
-)
+def _start_clock(ros, node) -> None:
+    """Sim time at T0, and wait until ``node`` has seen it."""
+
+    def seen() -> bool:
+        ros.publish_clock(T0)
+        return node.get_clock().now().nanoseconds > 0
+
+    ros.spin_until(seen, 5.0)
+    assert seen()
+
+
 def test_estimator_pairs_again_after_far_future_meters(ros):
     node = ros.add_node(EnergyEstimatorNode)
+    _start_clock(ros, node)
     energy = ros.collect(topics.ROOM_ENERGY, RoomEnergy)
     received = {
         topics.HEAT_METER: Received(node, node.on_meter),
@@ -702,14 +706,9 @@ def test_estimator_pairs_again_after_far_future_meters(ros):
     ros.wait_for(energy, timeout_s=2.0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="sensor_node keeps every reading stamped after the last closed step (it passes the "
-    "reading's own stamp as now_s, so the aggregator's future check never drops one)",
-)
 def test_sensor_buffers_stay_bounded_under_far_future_readings(ros):
     node = ros.add_node(SensorNode, parameters={"sensor": {"completion_timeout_s": 0.05}})
+    _start_clock(ros, node)
     topic = topics.room_temperature_topic(ROOMS[0])
     flood = [
         (
