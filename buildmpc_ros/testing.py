@@ -14,6 +14,8 @@ usable by anyone testing nodes against buildmpc_ros topics::
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 from rclpy.qos import QoSProfile
@@ -28,6 +30,22 @@ def isolated_domain_id() -> int:
     if "BUILDMPC_TEST_DOMAIN_ID" in os.environ:
         return int(os.environ["BUILDMPC_TEST_DOMAIN_ID"])
     return 1 + os.getpid() % 100
+
+
+@contextmanager
+def processes_domain(offset: int = 100) -> Iterator[int]:
+    """Set ``ROS_DOMAIN_ID`` for node processes started inside the block (and restore it):
+    a domain of their own, apart from the in-process harness's."""
+    saved = os.environ.get("ROS_DOMAIN_ID")
+    domain = 1 + (os.getpid() + offset) % 100
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    try:
+        yield domain
+    finally:
+        if saved is None:
+            os.environ.pop("ROS_DOMAIN_ID", None)
+        else:
+            os.environ["ROS_DOMAIN_ID"] = saved
 
 
 class MessageCollector:

@@ -5,7 +5,6 @@ plans again; nothing crashes, nothing is lost in the bag, no NaN or out-of-range
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
@@ -17,6 +16,7 @@ from buildmpc_ros.bags import topics
 from buildmpc_ros.bags.reader import BagReader
 from buildmpc_ros.core.config import LoopConfig, parse_time
 from buildmpc_ros.core.models.files import load_model
+from buildmpc_ros.testing import processes_domain
 from buildmpc_ros.tools.soak import (
     NODES,
     ClockWatch,
@@ -44,8 +44,6 @@ def _wait_sim(watch: ClockWatch, graph: NodeProcesses, until_s: float, timeout_s
 @pytest.fixture(scope="module")
 def restarted_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("restart")
-    saved_domain = os.environ.get("ROS_DOMAIN_ID")
-    os.environ["ROS_DOMAIN_ID"] = str(101 + os.getpid() % 100)  # the processes' own domain
     options = SoakOptions(
         start=START, days=DAYS, model=MODEL, output=folder, bag=folder / "bag", progress=False
     )
@@ -57,6 +55,11 @@ def restarted_run(tmp_path_factory):
     params.write_text(yaml.safe_dump(document))
     logs = folder / "logs"
     logs.mkdir()
+    with processes_domain():
+        return _run(params, logs, folder)
+
+
+def _run(params: Path, logs: Path, folder: Path) -> dict:
     graph = NodeProcesses(params, logs)
     watch = ClockWatch()
     start_s = parse_time(START)
@@ -77,10 +80,6 @@ def restarted_run(tmp_path_factory):
     finally:
         codes = graph.stop()
         watch.close()
-        if saved_domain is None:
-            os.environ.pop("ROS_DOMAIN_ID", None)
-        else:
-            os.environ["ROS_DOMAIN_ID"] = saved_domain
     return {
         "bag": folder / "bag",
         "logs": logs,
