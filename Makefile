@@ -13,13 +13,14 @@ MSG_FILES := $(wildcard msg/*.msg)
 ROS_ENV   := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV)
 TEST_ENV  := ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST AMENT_PREFIX_PATH=$(CURDIR)/$(VENV)
 
-.PHONY: help setup test lint demo bench clean prerequisites
+.PHONY: help setup test lint demo bench soak clean prerequisites
 
 help:
 	@echo "make setup   create $(VENV), install ROS 2 Kilted wheels and dependencies, build the messages"
 	@echo "make test    setup, then lint and the test suite"
 	@echo "make demo    setup, then a 14-day closed-loop run with the hysteresis baseline"
 	@echo "make bench   setup, then the benchmarks"
+	@echo "make soak    setup, then a year of the loop with MPC, one process per node (~1 h)"
 
 setup: prerequisites $(STAMPS)/package
 
@@ -71,6 +72,9 @@ demo: setup
 
 bench: setup
 	$(TEST_ENV) $(VENV)/bin/buildmpc bench
+
+soak: setup
+	$(TEST_ENV) $(VENV)/bin/buildmpc soak --overwrite
 
 clean:
 	rm -rf $(BUILD) buildmpc_ros/msg buildmpc_ros/buildmpc_ros_s__*.so

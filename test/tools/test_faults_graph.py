@@ -113,3 +113,10 @@ def test_run_refuses_a_scenario_with_a_controller_restart(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "controller_restart is not played by the nodes" in err[0]
+
+
+def test_the_example_scenario_is_valid_for_the_default_building():
+    path = Path(__file__).resolve().parents[2] / "config" / "faults_example.yaml"
+    scenario = FaultScenario.from_yaml(path)
+    scenario.check(LoopConfig().room_names, parse_time(START))
+    assert len(scenario.faults) >= 5
