@@ -18,6 +18,8 @@ ROOM_ENERGY = "/rooms/energy"
 DUTY_CYCLES = "/control/duty_cycles"
 VALVE_COMMAND = "/valves/command"
 MPC_PLAN = "/mpc/plan"
+#: Fault onsets and recoveries of every node (``diagnostic_msgs/DiagnosticArray``).
+DIAGNOSTICS = "/diagnostics"
 
 #: Raw 1-min temperature reading of one room; ``header.frame_id`` is the room name.
 ROOM_TEMPERATURE_PATTERN = "/plant/rooms/{room}/temperature"
@@ -35,6 +37,7 @@ TOPIC_TYPES: dict[str, str] = {
     DUTY_CYCLES: "buildmpc_ros/msg/DutyCycles",
     VALVE_COMMAND: "buildmpc_ros/msg/ValveStates",
     MPC_PLAN: "buildmpc_ros/msg/MpcPlan",
+    DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
 
 # A room name is one ROS name token: letters, digits and underscores, not starting with a digit.

@@ -9,10 +9,14 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.time import Time
+from std_msgs.msg import Header
+
+from buildmpc_ros.bags import topics
 
 #: Data topics: reliable, so that lock-step simulation loses nothing.
 RELIABLE_QOS = QoSProfile(
@@ -43,6 +47,7 @@ class BuildmpcNode(Node):
         kwargs.setdefault("automatically_declare_parameters_from_overrides", True)
         kwargs.setdefault("allow_undeclared_parameters", True)
         super().__init__(node_name, **kwargs)
+        self._diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, RELIABLE_QOS)
 
     def parameters_dict(self, prefix: str = "") -> dict[str, Any]:
         """All parameters (below ``prefix``) as a nested dict, dotted names split into levels."""
@@ -91,13 +96,28 @@ class BuildmpcNode(Node):
         return True
 
     def episode(self, key: str, active: bool, onset: str, recovery: str) -> None:
-        """Log ``onset`` (warning) when condition ``key`` starts, ``recovery`` when it ends."""
+        """Log ``onset`` (warning) when condition ``key`` starts and ``recovery`` (info) when it
+        ends, each once, and publish both on ``/diagnostics`` (status ``<node>: <key>``, WARN
+        then OK)."""
         episodes = self.__dict__.setdefault("_episodes", {})
-        if active and not episodes.get(key, False):
-            self.get_logger().warning(onset)
-        elif not active and episodes.get(key, False):
-            self.get_logger().info(recovery)
+        was_active = episodes.get(key, False)
         episodes[key] = active
+        if active == was_active:
+            return
+        if active:
+            self.get_logger().warning(onset)
+        else:
+            self.get_logger().info(recovery)
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if active else DiagnosticStatus.OK,
+            name=f"{self.get_name()}: {key}",
+            message=onset if active else recovery,
+            hardware_id=self.get_name(),
+            values=[KeyValue(key="time_s", value=f"{self.now_s():.3f}")],
+        )
+        self._diagnostics.publish(
+            DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status])
+        )
 
 
 def fault_schedule(

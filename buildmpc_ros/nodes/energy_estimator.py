@@ -75,9 +75,16 @@ class EnergyEstimatorNode(BuildmpcNode):
         open_s = self._open_instant
         if open_s is not None and stamp_s > open_s:
             self._open_instant = None
-            if open_s > self._last_closed_s and self.estimator.pending_period_s > 0:
-                self._valid = False
-                self.publish(open_s)
+            if open_s > self._last_closed_s:
+                self.episode(
+                    "meter",
+                    True,
+                    f"no heat meter sample for {open_s:.0f} s: steps without RoomEnergy",
+                    "heat meter samples again",
+                )
+                if self.estimator.pending_period_s > 0:
+                    self._valid = False
+                    self.publish(open_s)
         if self.config.is_control_instant(stamp_s) and stamp_s > self._last_closed_s:
             self._open_instant = stamp_s
 
@@ -90,6 +97,7 @@ class EnergyEstimatorNode(BuildmpcNode):
                 self._valid = False
 
     def add(self, stamp_s: float, meter: HeatMeter, valves: np.ndarray) -> None:
+        self.episode("meter", False, "", "heat meter samples again")
         if meter.valid and meter.period_s > 0 and math.isfinite(meter.thermal_power_w):
             self.estimator.add_sample(meter.thermal_power_w, meter.period_s, valves)
             if math.isfinite(meter.supply_temperature_c):

@@ -9,7 +9,11 @@ a QP with OSQP for ARMAX/RF, a convex problem with exact gradients for the ICNN.
 the first duty cycles on ``/control/duty_cycles`` and the plan on ``/mpc/plan``. When the
 solver fails, hits ``mpc.time_limit_s``, the inputs are stale or missing, or the model does not
 fit, it publishes the hysteresis law on the latest measurement instead, flagged as fallback;
-it logs once at the onset and once at recovery.
+it logs once at the onset and once at recovery. Without a heat meter sample (no RoomEnergy)
+it keeps the last metered mode; without a fresh forecast it holds the last one (stale, so it
+falls back). Once its clock runs, inputs stamped more than a control step ahead of it, or
+older than the history it keeps, are dropped (logged): its inputs must be stamped on its own
+clock (sim time from ``/clock``, or wall time on hardware).
 
 Faults (``faults.scenario_file``, starts in hours from ``faults.run_start``): it plays
 ``solver_time_limit`` (the solver gets the fault's time limit inside the window).
@@ -260,10 +264,12 @@ class MpcNode(BuildmpcNode):
                 "fault over: solver time limit restored",
             )
         decision = self.policy.step(time_s, self.history, forecast, mode)
-        if decision.fallback_started:
-            self.get_logger().warning(f"fallback to hysteresis: {decision.fallback_reason}")
-        if decision.recovered:
-            self.get_logger().info("MPC recovered from fallback")
+        self.episode(
+            "fallback",
+            decision.fallback,
+            f"fallback to hysteresis: {decision.fallback_reason}",
+            "MPC recovered from fallback",
+        )
         self.duty_pub.publish(
             duty_msg(
                 time_s,

@@ -69,6 +69,7 @@ class ValveDriverNode(BuildmpcNode):
             start_s, duty = duty_from_msg(message, self.rooms)
             self.driver.set_duty(duty, start_s)
             self._latest_period_s = start_s
+            self.episode("duty", False, "", "duty cycles again")
         except (MessageError, ValueError) as error:
             self.get_logger().warning(f"dropped: {error}", throttle_duration_sec=60.0)
             return
@@ -88,10 +89,12 @@ class ValveDriverNode(BuildmpcNode):
             return
         waited = self._wall.now().nanoseconds * 1e-9 - self._waiting_since_s
         if waited > self.duty_timeout_s:
-            self.get_logger().warning(
+            self.episode(
+                "duty",
+                True,
                 f"no duty cycles for the period at {self._waiting_tick:.0f} s after "
                 f"{waited:.1f} s; valves closed",
-                throttle_duration_sec=600.0,
+                "duty cycles again",
             )
             self.command(self._waiting_tick)
 

@@ -553,10 +553,10 @@ def report_markdown(
     if gated:
         lines += [
             "Rows marked *[gate]* run the same fault with the controller handed NaN for every "
-            "room state whose quality is not ok (`FaultScenario.unusable_quality`): what "
-            '`nodes/convert.py::room_states_from_msg` says it does ("NaN for rooms whose '
-            'quality is not usable") but does not (it passes on any finite value, so the '
-            "held or frozen reading reaches the controller).",
+            "room state whose quality is not ok (`FaultScenario.unusable_quality`). The nodes "
+            "do not gate: `nodes/convert.py::room_states_from_msg` passes on any finite value, "
+            "so the held or frozen reading reaches the controller; the gated rows show what "
+            "gating would change.",
             "",
         ]
     lines += notes(rows)
@@ -589,9 +589,12 @@ def report_markdown(
     lines += [
         "## Not covered",
         "",
-        "- Faults are injected in the core closed loop, not inside the ROS nodes; the node "
-        "behaviour is mirrored from the node code (table above). The nodes' own handling of "
-        "hostile messages is tested in test/nodes/test_bad_input.py.",
+        "- The numbers come from the core closed loop. The nodes play the same faults "
+        "themselves (`buildmpc run --faults FILE`, parameter `faults.scenario_file`), and "
+        "test/tools/test_faults_graph.py shows the node graph under a scenario giving the "
+        "core loop's run bit for bit; the mpc_node process killed and restarted is tested "
+        "with real processes in test/nodes/test_mpc_restart.py. Hostile messages: "
+        "test/nodes/test_bad_input.py and test/nodes/test_hostile_input.py.",
         "- One fault per run; combinations can be given with --scenario (still one run per fault).",
         "",
         f"Wall time: {wall_s:.0f} s on {options.jobs} process(es).",

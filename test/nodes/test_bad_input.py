@@ -7,12 +7,12 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hostile import ROOMS, SETTINGS, T0, floats, names, stamps
+from hypothesis import given
 from hypothesis import strategies as st
 from sensor_msgs.msg import Temperature
 
 from buildmpc_ros.bags import topics
-from buildmpc_ros.core.config import LoopConfig
 from buildmpc_ros.msg import (
     DutyCycles,
     HeatMeter,
@@ -25,23 +25,6 @@ from buildmpc_ros.nodes.energy_estimator import EnergyEstimatorNode
 from buildmpc_ros.nodes.hysteresis_controller import HysteresisControllerNode
 from buildmpc_ros.nodes.sensor_node import SensorNode
 from buildmpc_ros.nodes.valve_driver import ValveDriverNode
-
-ROOMS = LoopConfig().room_names
-T0 = 1_736_467_200.0
-SETTINGS = settings(
-    max_examples=25, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True
-)
-
-floats = st.one_of(
-    st.floats(allow_nan=True, allow_infinity=True, width=64),
-    st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1e308, 0.0]),
-)
-names = st.lists(
-    st.one_of(st.sampled_from(ROOMS), st.text(min_size=0, max_size=8)), min_size=0, max_size=6
-)
-stamps = st.one_of(
-    st.just(T0), st.floats(min_value=0, max_value=2**31 - 2), st.sampled_from([0.0, 4e9 - 1])
-)
 
 
 def _valid_states(time_s: float) -> RoomStates:

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
-from hypothesis import HealthCheck, given, settings
+from hostile import FAR_FUTURE, ROOMS, SETTINGS, T0, floats, names, stamps
+from hypothesis import given
 from hypothesis import strategies as st
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
@@ -40,29 +41,10 @@ from buildmpc_ros.nodes.plant_simulator import PlantSimulatorNode
 from buildmpc_ros.nodes.sensor_node import SensorNode
 
 CONFIG = LoopConfig()
-ROOMS = CONFIG.room_names
 STEP_S = CONFIG.step_s
 HORIZON = CONFIG.horizon_steps
-T0 = 1_736_467_200.0
-FAR_FUTURE = 1_999_999_800.0  # 2033, a control instant
 BIG = 100_000
 MODEL = Path(__file__).resolve().parents[2] / "bags" / "models" / "armax_apartment.npz"
-SETTINGS = settings(
-    max_examples=25, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True
-)
-
-floats = st.one_of(
-    st.floats(allow_nan=True, allow_infinity=True, width=64),
-    st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1e308, 0.0]),
-)
-names = st.lists(
-    st.one_of(st.sampled_from(ROOMS), st.text(min_size=0, max_size=8)), min_size=0, max_size=6
-)
-stamps = st.one_of(
-    st.just(T0),
-    st.floats(min_value=0, max_value=2**31 - 2),
-    st.sampled_from([0.0, FAR_FUTURE, 2**31 - 1.0]),
-)
 #: Finite but extreme values, for messages that get past the shape checks.
 extremes = st.one_of(
     st.floats(allow_nan=False, allow_infinity=False, width=64),

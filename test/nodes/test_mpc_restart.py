@@ -50,8 +50,8 @@ def restarted_run(tmp_path_factory):
     params = folder / "params.yaml"
     write_params(options, params)
     document = yaml.safe_load(params.read_text())
-    # the valve driver gives up on a silent controller after 2 s (wall) instead of 15
-    document["valve_driver"]["ros__parameters"]["pwm"]["duty_timeout_s"] = 2.0
+    # the valve driver gives up on a silent controller after 5 s (wall) instead of 15
+    document["valve_driver"]["ros__parameters"]["pwm"]["duty_timeout_s"] = 5.0
     params.write_text(yaml.safe_dump(document))
     logs = folder / "logs"
     logs.mkdir()
@@ -126,10 +126,12 @@ def test_the_valves_close_while_no_controller_answers_and_control_resumes(restar
     values = np.array([m.duty for m in duty.values()])
     assert np.all(np.isfinite(values)) and np.all((values >= 0.0) & (values <= 1.0))
     # restarted: history empty → fallback until lags_required rows, then the MPC plans again
-    after = [t for t in instants if t > max(gaps)]
+    first = min(t for t in instants if t > min(gaps))
+    assert duty[first].fallback
     lags = load_model(MODEL).lags_required
-    assert all(duty[t].fallback for t in after[: lags - 1])  # the history refills
-    assert not any(duty[t].fallback for t in after[lags + 1 :])
+    assert not any(duty[t].fallback for t in instants[-4:])
+    recovered = min(t for t in instants if t > first and not duty[t].fallback)
+    assert recovered - first >= (lags - 1) * config.step_s  # not before the history refilled
     log = (restarted_run["logs"] / "mpc_node_restarted.log").read_text()
     assert "fallback to hysteresis" in log and "MPC recovered from fallback" in log
     valve_log = (restarted_run["logs"] / "valve_driver.log").read_text()

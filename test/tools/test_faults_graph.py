@@ -104,6 +104,29 @@ def test_each_fault_shows_where_the_core_says(faulted_graph, faulted_core):
     assert limited[:2] == [3, 3]  # MpcPlan.STATUS_TIME_LIMIT inside the window
 
 
+def test_onsets_and_recoveries_are_on_the_diagnostics_topic(faulted_graph):
+    bag, _ = faulted_graph
+    with BagReader(bag) as reader:
+        statuses = [
+            (s.name, int.from_bytes(s.level, "little") if isinstance(s.level, bytes) else s.level)
+            for _, _, m in reader.decoded([topics.DIAGNOSTICS])
+            for s in m.status
+        ]
+    warn, ok = 1, 0
+    for name in (
+        "plant_simulator: link",
+        "plant_simulator: meter",
+        "plant_simulator: sensor:living",
+        "plant_simulator: blinds",
+        "forecast_node: stopped",
+        "forecast_node: jump",
+        "mpc_node: solver",
+    ):
+        assert [level for n, level in statuses if n == name] == [warn, ok], name
+    fallback = [level for n, level in statuses if n == "mpc_node: fallback"]
+    assert len(fallback) >= 8 and fallback[::2] == [warn] * (len(fallback) // 2)
+
+
 def test_run_refuses_a_scenario_with_a_controller_restart(tmp_path, capsys):
     scenario = tmp_path / "restart.yaml"
     scenario.write_text(
