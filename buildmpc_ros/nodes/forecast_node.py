@@ -62,7 +62,13 @@ class ForecastNode(BuildmpcNode):
             self.create_timer(1.0, lambda: self.at(self.now_s()))
 
     def on_clock(self, message: Clock) -> None:
-        self.at(stamp_to_s(message.clock))
+        now_s = stamp_to_s(message.clock)
+        if not now_s >= 0.0:  # a wrapped stamp: no instant to forecast for
+            self.get_logger().warning(
+                f"dropped: /clock at {now_s:.0f} s", throttle_duration_sec=60.0
+            )
+            return
+        self.at(now_s)
 
     def at(self, now_s: float) -> None:
         instant = math.floor(now_s / self.config.step_s + 1e-9) * self.config.step_s

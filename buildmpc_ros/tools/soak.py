@@ -3,7 +3,8 @@
 Protocol:
 
 1. A params file is written next to the report: the building file (``--config``) plus the
-   run's overrides (start, duration, seed, model, bag folder, ``use_sim_time``).
+   run's overrides (start, duration, seed, model, bag folder, ``use_sim_time``); paths stay
+   as given, relative to the folder the soak runs in, where the node processes run too.
 2. Every node is started as its own process from the install space, the way ``ros2 run``
    starts it (``<prefix>/lib/buildmpc_ros/<exe>``): plant_simulator, sensor_node,
    forecast_node, energy_estimator, valve_driver, mpc_node, bag_recorder. The plant waits
@@ -197,8 +198,8 @@ def write_params(options: SoakOptions, path: Path) -> None:
                 "startup_wait_s": 60.0,
             },
         },
-        "mpc_node": {"mpc": {"model_file": str(options.model.resolve())}},
-        "bag_recorder": {"recorder": {"output": str(options.bag.resolve())}},
+        "mpc_node": {"mpc": {"model_file": str(options.model)}},
+        "bag_recorder": {"recorder": {"output": str(options.bag)}},
     }
     for name in NODES:
         section = document.setdefault(name, {}).setdefault("ros__parameters", {})

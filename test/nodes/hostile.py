@@ -23,8 +23,12 @@ floats = st.one_of(
 names = st.lists(
     st.one_of(st.sampled_from(ROOMS), st.text(min_size=0, max_size=8)), min_size=0, max_size=6
 )
-stamps = st.one_of(
-    st.just(T0),
-    st.floats(min_value=0, max_value=2**31 - 2),
-    st.sampled_from([0.0, FAR_FUTURE, 2**31 - 1.0, 4e9 - 1]),
-)
+
+
+def stamps(*extremes: float) -> st.SearchStrategy[float]:
+    """Header stamps, s: the test's instant, anything a ``Time`` holds, and ``extremes``."""
+    return st.one_of(
+        st.just(T0),
+        st.floats(min_value=0, max_value=2**31 - 2),
+        st.sampled_from([0.0, *extremes]),
+    )

@@ -26,6 +26,8 @@ from buildmpc_ros.nodes.hysteresis_controller import HysteresisControllerNode
 from buildmpc_ros.nodes.sensor_node import SensorNode
 from buildmpc_ros.nodes.valve_driver import ValveDriverNode
 
+STAMPS = stamps(4e9 - 1)  # beyond int32 seconds: the header stamps overflow
+
 
 def _valid_states(time_s: float) -> RoomStates:
     return RoomStates(
@@ -46,7 +48,7 @@ def hysteresis(ros):
 
 
 @SETTINGS
-@given(rooms=names, temperatures=st.lists(floats, max_size=8), stamp=stamps, big=st.booleans())
+@given(rooms=names, temperatures=st.lists(floats, max_size=8), stamp=STAMPS, big=st.booleans())
 def test_hysteresis_survives_hostile_room_states(hysteresis, rooms, temperatures, stamp, big):
     ros, duty = hysteresis
     if big:
@@ -74,7 +76,7 @@ def valve_driver(ros):
 
 
 @SETTINGS
-@given(rooms=names, values=st.lists(floats, max_size=8), stamp=stamps)
+@given(rooms=names, values=st.lists(floats, max_size=8), stamp=STAMPS)
 def test_valve_driver_survives_hostile_duty_cycles(valve_driver, rooms, values, stamp):
     ros, commands = valve_driver
     ros.publish(
@@ -101,7 +103,7 @@ def estimator(ros):
     period=floats,
     rooms=names,
     states=st.lists(st.booleans(), max_size=8),
-    stamp=stamps,
+    stamp=STAMPS,
 )
 def test_estimator_survives_hostile_meter_and_valves(
     estimator, power, period, rooms, states, stamp
@@ -126,7 +128,7 @@ def sensor(ros):
 
 
 @SETTINGS
-@given(value=floats, stamp=stamps, frame=st.text(max_size=5))
+@given(value=floats, stamp=STAMPS, frame=st.text(max_size=5))
 def test_sensor_survives_hostile_readings(sensor, value, stamp, frame):
     ros, states = sensor
     topic = topics.room_temperature_topic(ROOMS[0])

@@ -44,6 +44,7 @@ CONFIG = LoopConfig()
 STEP_S = CONFIG.step_s
 HORIZON = CONFIG.horizon_steps
 BIG = 100_000
+STAMPS = stamps(FAR_FUTURE, 2**31 - 1.0)
 MODEL = Path(__file__).resolve().parents[2] / "bags" / "models" / "armax_apartment.npz"
 #: Finite but extreme values, for messages that get past the shape checks.
 extremes = st.one_of(
@@ -258,7 +259,7 @@ def test_mpc_solves_on_the_valid_inputs(mpc):
     fits=st.booleans(),
     permutation=st.permutations(ROOMS),
     values=st.lists(floats, min_size=3, max_size=3),
-    stamp=st.one_of(st.none(), stamps),
+    stamp=st.one_of(st.none(), STAMPS),
     big=st.booleans(),
 )
 def test_mpc_survives_hostile_room_states(
@@ -287,8 +288,8 @@ def test_mpc_survives_hostile_room_states(
     finite=st.lists(extremes, min_size=3, max_size=3),
     supply=floats,
     mode=st.one_of(st.integers(0, 255), st.sampled_from([3, 255])),
-    stamp=st.one_of(st.none(), stamps),
-    start=st.one_of(st.none(), stamps),
+    stamp=st.one_of(st.none(), STAMPS),
+    start=st.one_of(st.none(), STAMPS),
     valid=st.booleans(),
     replace=st.booleans(),
     big=st.booleans(),
@@ -334,7 +335,7 @@ def test_mpc_survives_hostile_room_energy(
     ghi=st.lists(floats, max_size=HORIZON + 2),
     fill=st.one_of(st.none(), floats),
     step=st.sampled_from([STEP_S, STEP_S, 0.0, -STEP_S, 60.0, math.nan, math.inf]),
-    start=st.one_of(st.none(), stamps),
+    start=st.one_of(st.none(), STAMPS),
     replace=st.booleans(),
     big=st.booleans(),
 )
@@ -353,7 +354,7 @@ def test_mpc_survives_hostile_forecasts(mpc, ambient, ghi, fill, step, start, re
 
 
 @SETTINGS
-@given(ambient=floats, ghi=floats, stamp=st.one_of(st.none(), stamps), replace=st.booleans())
+@given(ambient=floats, ghi=floats, stamp=st.one_of(st.none(), STAMPS), replace=st.booleans())
 def test_mpc_survives_hostile_weather(mpc, ambient, ghi, stamp, replace):
     message = WeatherObservation(
         header=header(mpc.next_instant if stamp is None else stamp),
@@ -480,8 +481,8 @@ class PlantRig:
         return answer
 
     def check_outputs(self) -> None:
-        stamps = [stamp_to_s(m.header.stamp) for m in self.states.messages]
-        assert all(b - a == CONFIG.raw_step_s for a, b in zip(stamps, stamps[1:], strict=False))
+        STAMPS = [stamp_to_s(m.header.stamp) for m in self.states.messages]
+        assert all(b - a == CONFIG.raw_step_s for a, b in zip(STAMPS, STAMPS[1:], strict=False))
         for message in self.states.messages:
             assert list(message.room_names) == ROOMS and len(message.open) == len(ROOMS)
         for meter in self.meters.messages[1:]:
@@ -501,7 +502,7 @@ def plant(ros):
 @given(
     rooms=st.one_of(names, st.permutations(ROOMS)),
     states=st.lists(st.booleans(), max_size=8),
-    stamp=st.one_of(stamps, st.just(T0 + 30.0)),
+    stamp=st.one_of(STAMPS, st.just(T0 + 30.0)),
     big=st.booleans(),
 )
 def test_plant_survives_hostile_commands(plant, rooms, states, stamp, big):
@@ -599,7 +600,7 @@ def forecast(ros):
 @SETTINGS
 @given(
     stamp=st.one_of(
-        stamps.map(s_to_stamp),
+        STAMPS.map(s_to_stamp),
         st.builds(
             Time,
             sec=st.one_of(st.integers(0, 2**31 - 1), st.sampled_from([0, 2**31 - 1])),
@@ -655,7 +656,7 @@ def _meter_and_valves(stamp: float) -> list[tuple[str, object]]:
     ]
 
 
-# Far-future stamps once the node clock runs: dropped, so they cannot hold the buffers.
+# Far-future STAMPS once the node clock runs: dropped, so they cannot hold the buffers.
 
 
 def _start_clock(ros, node) -> None:

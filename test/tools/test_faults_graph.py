@@ -143,3 +143,22 @@ def test_the_example_scenario_is_valid_for_the_default_building():
     scenario = FaultScenario.from_yaml(path)
     scenario.check(LoopConfig().room_names, parse_time(START))
     assert len(scenario.faults) >= 5
+
+
+def test_nodes_refuse_an_invalid_scenario_file_naming_the_parameter(ros, tmp_path):
+    from buildmpc_ros.nodes.base import ConfigError
+    from buildmpc_ros.nodes.forecast_node import ForecastNode
+    from buildmpc_ros.nodes.plant_simulator import PlantSimulatorNode
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(
+        yaml.safe_dump({"faults": [{"kind": "earthquake", "start": 1, "duration_h": 1}]})
+    )
+    with pytest.raises(
+        ConfigError, match=r"faults\.scenario_file .*unknown fault kind 'earthquake'"
+    ):
+        ros.add_node(PlantSimulatorNode, parameters={"faults": {"scenario_file": str(bad)}})
+    hours = tmp_path / "hours.yaml"
+    hours.write_text(yaml.safe_dump({"faults": [FAULTS[5]]}))
+    with pytest.raises(ConfigError, match=r"faults\.run_start is needed"):
+        ros.add_node(ForecastNode, parameters={"faults": {"scenario_file": str(hours)}})
