@@ -18,9 +18,11 @@ from std_msgs.msg import Header
 
 from buildmpc_ros.bags import topics
 
-#: Data topics: reliable, so that lock-step simulation loses nothing.
+#: Data topics: reliable, so that lock-step simulation loses nothing. The depth lets a
+#: subscriber in another process fall behind for a while (a recorder writing a chunk: a year
+#: through the graph lost ~140 of 525,600 raw steps in the bag at depth 50) and catch up.
 RELIABLE_QOS = QoSProfile(
-    depth=50,
+    depth=1000,
     history=QoSHistoryPolicy.KEEP_LAST,
     reliability=QoSReliabilityPolicy.RELIABLE,
     durability=QoSDurabilityPolicy.VOLATILE,

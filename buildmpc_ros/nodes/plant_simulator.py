@@ -19,10 +19,11 @@ hours count from ``plant.start_time``. It logs each at onset and at its end.
 The run ends after ``plant.duration_days`` (0: never); with ``plant.exit_when_finished`` the
 process then exits (once every subscriber has acknowledged its last messages).
 
-Start-up: in sim mode the first step is published once every output topic has a subscriber
-and ``/valves/command`` a publisher, or after ``plant.startup_wait_s`` of wall time (0: at
-once): nodes started as separate processes need a moment to discover each other, and what is
-published before they have is lost.
+Start-up: in sim mode the first step is published once every output topic has a subscriber,
+``/valves/command`` a publisher, and no new endpoint has appeared on the graph's topics for
+0.5 s, or after ``plant.startup_wait_s`` of wall time (0: at once): nodes started as separate
+processes need a moment to discover each other, and what is published before they have is
+lost.
 """
 
 from __future__ import annotations
@@ -52,6 +53,8 @@ from buildmpc_ros.nodes.base import (
 from buildmpc_ros.nodes.convert import MessageError, header, valves_from_msg, valves_msg
 
 TIME_MODES = ("sim", "wall")
+#: Start-up: how long the graph's endpoints must stay unchanged before the first step, s.
+STARTUP_SETTLE_S = 0.5
 
 
 class PlantSimulatorNode(BuildmpcNode):
@@ -96,7 +99,7 @@ class PlantSimulatorNode(BuildmpcNode):
         self._waiting = False
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._waiting_since_s = 0.0
-        self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, 10)
+        self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, RELIABLE_QOS)
         self.temperature_pubs = [
             self.create_publisher(Temperature, topics.room_temperature_topic(room), RELIABLE_QOS)
             for room in self.rooms
@@ -109,6 +112,7 @@ class PlantSimulatorNode(BuildmpcNode):
         self.create_subscription(ValveStates, topics.VALVE_COMMAND, self.on_command, RELIABLE_QOS)
         if self.time_mode == "sim":
             self._started_wall_s = self._wall.now().nanoseconds * 1e-9
+            self._endpoints, self._endpoints_since_s = -1, self._started_wall_s
             self._kickoff = self.create_timer(0.2, self.on_kickoff, clock=self._wall)
             self.create_timer(0.05, self.on_watchdog, clock=self._wall)
         else:
@@ -135,10 +139,23 @@ class PlantSimulatorNode(BuildmpcNode):
             publisher.get_subscription_count() > 0 for publisher in self._outputs
         )
 
+    def _graph_endpoints(self) -> int:
+        return sum(
+            self.count_publishers(topic) + self.count_subscribers(topic)
+            for topic in topics.graph_topics(self.rooms)
+        )
+
     def on_kickoff(self) -> None:
-        waited_s = self._wall.now().nanoseconds * 1e-9 - self._started_wall_s
-        if waited_s < self.startup_wait_s and not self._graph_ready():
-            return
+        now_s = self._wall.now().nanoseconds * 1e-9
+        if now_s - self._started_wall_s < self.startup_wait_s:
+            # Ready once the plant's own topics are matched and no endpoint of the graph has
+            # appeared for STARTUP_SETTLE_S: the other nodes discover each other meanwhile.
+            endpoints = self._graph_endpoints() if self._graph_ready() else -1
+            if endpoints < 0 or endpoints != self._endpoints:
+                self._endpoints, self._endpoints_since_s = endpoints, now_s
+                return
+            if now_s - self._endpoints_since_s < STARTUP_SETTLE_S:
+                return
         self._kickoff.cancel()
         self.publish_outputs()
 

@@ -123,7 +123,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--overwrite", action="store_true", help="replace an existing bag")
     parser.add_argument("--seed", type=int, default=0, help="seed of sensor and meter noise")
     parser.add_argument(
-        "--sample-every-days", type=float, default=7.0, help="RSS sampling interval, sim days"
+        "--sample-every-days",
+        type=float,
+        default=7.0,
+        help="RSS sampling interval, sim days (at most an eighth of the run)",
     )
     parser.add_argument(
         "--rss-tolerance-mb",
@@ -316,6 +319,7 @@ def run_graph(options: SoakOptions, params: Path, logs: Path) -> tuple[RssTrace,
         pids = {name: process.pid for name, process in graph.processes.items()}
         next_day = 0.0
         warmup = min(WARMUP_DAYS, options.days / 4.0)
+        every_days = min(options.sample_every_days, options.days / 8.0)
         with SimProgress(enabled=options.progress, desc="soak") as progress:
             while graph.processes["plant_simulator"].poll() is None:
                 dead = graph.dead()
@@ -328,7 +332,7 @@ def run_graph(options: SoakOptions, params: Path, logs: Path) -> tuple[RssTrace,
                 progress.update(day * 86400.0, total_s)
                 if day >= next_day:
                     trace.sample(day, pids)
-                    next_day = warmup if next_day == 0.0 else next_day + options.sample_every_days
+                    next_day = warmup if next_day == 0.0 else next_day + every_days
             time.sleep(3.0)  # the last answers reach the recorder
             trace.sample(options.days, {n: p for n, p in pids.items() if n != "plant_simulator"})
     finally:
