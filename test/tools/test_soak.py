@@ -14,6 +14,7 @@ from buildmpc_ros.core.metrics import RunKpis
 from buildmpc_ros.testing import processes_domain
 from buildmpc_ros.tools.cli import main
 from buildmpc_ros.tools.soak import (
+    NODES,
     RssTrace,
     expected_counts,
     kpi_sum_checks,
@@ -116,15 +117,7 @@ def test_short_soak_through_real_processes_passes_and_reports(short_soak):
         **result["expected_counts"],
     }
     assert result["plan"]["plans"] == 24
-    assert set(result["rss_mb"]) == {
-        "sensor_node",
-        "forecast_node",
-        "energy_estimator",
-        "valve_driver",
-        "mpc_node",
-        "bag_recorder",
-        "plant_simulator",
-    }
+    assert set(result["rss_mb"]) == set(NODES)  # every node in its own process
     assert all(len(values) >= 3 for values in result["rss_mb"].values())
     text = (report / "report.md").read_text()
     assert "| no loss on /clock | pass | 720 of 720 |" in text
