@@ -9,6 +9,10 @@ usable by anyone testing nodes against buildmpc_ros topics::
         ros.publish_clock(1_700_000_000.0)
         ros.publish("/rooms/state", msg)
         ros.wait_for(duty, count=1, timeout_s=5.0)
+
+The graph and its probe node are :mod:`buildmpc_ros.nodes.graph`'s; this module adds what
+tests need on top: the test domain variable, the local-discovery default and a domain for
+node processes.
 """
 
 from __future__ import annotations
@@ -19,17 +23,27 @@ from contextlib import contextmanager
 from typing import Any
 
 from rclpy.qos import QoSProfile
-from rosgraph_msgs.msg import Clock
 
-from buildmpc_ros.nodes.base import RELIABLE_QOS, s_to_stamp
-from buildmpc_ros.nodes.graph import InProcessGraph
+from buildmpc_ros.nodes.base import RELIABLE_QOS
+from buildmpc_ros.nodes.graph import (
+    GraphProbe,
+    InProcessGraph,
+    MessageCollector,
+    free_domain_id,
+)
+
+#: Environment variable that fixes the tests' DDS domain (one per checkout running tests).
+TEST_DOMAIN_VARIABLE = "BUILDMPC_TEST_DOMAIN_ID"
+#: Name of the harness's probe node on the graph.
+HARNESS_NODE = "test_harness"
 
 
 def isolated_domain_id() -> int:
-    """A DDS domain for this process, so that test processes can run beside each other."""
-    if "BUILDMPC_TEST_DOMAIN_ID" in os.environ:
-        return int(os.environ["BUILDMPC_TEST_DOMAIN_ID"])
-    return 1 + os.getpid() % 100
+    """A DDS domain for this test process, so that test processes can run beside each other:
+    ``BUILDMPC_TEST_DOMAIN_ID`` if set, else :func:`~buildmpc_ros.nodes.graph.free_domain_id`."""
+    if TEST_DOMAIN_VARIABLE in os.environ:
+        return int(os.environ[TEST_DOMAIN_VARIABLE])
+    return free_domain_id()
 
 
 @contextmanager
@@ -48,67 +62,38 @@ def processes_domain(offset: int = 100) -> Iterator[int]:
             os.environ["ROS_DOMAIN_ID"] = saved
 
 
-class MessageCollector:
-    """Keeps every message received on one topic, in arrival order."""
-
-    def __init__(self) -> None:
-        self.messages: list[Any] = []
-
-    def __call__(self, message: Any) -> None:
-        self.messages.append(message)
-
-    def __len__(self) -> int:
-        return len(self.messages)
-
-    @property
-    def last(self) -> Any:
-        return self.messages[-1]
-
-
 class RosHarness(InProcessGraph):
-    """An :class:`InProcessGraph` on an isolated domain with a helper node for the test."""
+    """An :class:`InProcessGraph` on an isolated domain with a probe node for the test.
+
+    ``helper`` is the probe's node (named ``test_harness``); publish, collect, wait_for and
+    publish_clock are the probe's (:class:`~buildmpc_ros.nodes.graph.GraphProbe`).
+    """
 
     def __init__(self, domain_id: int | None = None) -> None:
+        # Tests discover on this machine only (set before the context reads it).
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         super().__init__(isolated_domain_id() if domain_id is None else domain_id)
-        from rclpy.node import Node
-
-        self.helper = Node("test_harness", context=self.context)
-        self.executor.add_node(self.helper)
-        self._clock = self.helper.create_publisher(Clock, "/clock", 10)
-        self._publishers: dict[str, Any] = {}
+        self.probe = GraphProbe(self, HARNESS_NODE)
+        self.helper = self.probe.node
 
     def publish_clock(self, time_s: float) -> None:
         """Set sim time for every node with ``use_sim_time``; spins so they see it."""
-        self._clock.publish(Clock(clock=s_to_stamp(time_s)))
-        for _ in range(3):
-            self.spin_once(0.005)
+        self.probe.publish_clock(time_s)
 
     def publish(self, topic: str, message: Any, qos: QoSProfile = RELIABLE_QOS) -> None:
-        if topic not in self._publishers:
-            self._publishers[topic] = self.helper.create_publisher(type(message), topic, qos)
-            if self.wait_for_subscribers(topic):
-                # The writer has seen the reader; give the reader time to see the writer too,
-                # or a first message can be dropped by discovery still in progress.
-                self.spin_until(lambda: False, 0.3)
-        self._publishers[topic].publish(message)
+        self.probe.publish(topic, message, qos)
 
     def wait_for_subscribers(self, topic: str, timeout_s: float = 10.0) -> bool:
-        publisher = self._publishers[topic]
-        return self.spin_until(lambda: publisher.get_subscription_count() > 0, timeout_s)
+        return self.probe.wait_for_subscribers(topic, timeout_s)
 
     def collect(
         self, topic: str, message_type: Any, qos: QoSProfile = RELIABLE_QOS
     ) -> MessageCollector:
-        collector = MessageCollector()
-        self.helper.create_subscription(message_type, topic, collector, qos)
-        return collector
+        return self.probe.collect(topic, message_type, qos)
 
     def wait_for(self, collector: MessageCollector, count: int = 1, timeout_s: float = 5.0) -> Any:
         """Spin until ``collector`` holds ``count`` messages; return the last; else TimeoutError."""
-        if not self.spin_until(lambda: len(collector) >= count, timeout_s):
-            raise TimeoutError(f"got {len(collector)} of {count} messages within {timeout_s} s")
-        return collector.last
+        return self.probe.wait_for(collector, count, timeout_s)
 
     def assert_silent(self, collector: MessageCollector, duration_s: float = 0.3) -> None:
         """Spin for ``duration_s`` and fail if ``collector`` received anything."""
@@ -118,4 +103,11 @@ class RosHarness(InProcessGraph):
             raise AssertionError(f"unexpected message: {collector.last}")
 
 
-__all__ = ["MessageCollector", "RosHarness", "isolated_domain_id"]
+__all__ = [
+    "HARNESS_NODE",
+    "TEST_DOMAIN_VARIABLE",
+    "MessageCollector",
+    "RosHarness",
+    "isolated_domain_id",
+    "processes_domain",
+]

@@ -1,9 +1,17 @@
-"""Several nodes in one process: one rclpy context, one executor, real topics between them."""
+"""Several nodes in one process: one rclpy context, one executor, real topics between them.
+
+:class:`InProcessGraph` runs the nodes; :class:`GraphProbe` is a plain node on it that
+publishes, collects and waits (for tools that drive a graph, such as ``buildmpc bag
+replay-check``, and for the tests' harness); :func:`free_domain_id` picks a DDS domain for
+the process, and :func:`default_domain` makes it the domain of graphs built without one.
+"""
 
 from __future__ import annotations
 
+import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -12,6 +20,37 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock
+
+from buildmpc_ros.nodes.base import RELIABLE_QOS, s_to_stamp
+
+#: DDS domains :func:`free_domain_id` picks from: 1 .. DOMAIN_SPAN (0 is everyone's default).
+DOMAIN_SPAN = 100
+#: Domain of graphs built without one while :func:`default_domain` is active.
+_default_domain_id: int | None = None
+
+
+def free_domain_id() -> int:
+    """A DDS domain for this process: 1-100, from the process id, so that processes on one
+    machine running graphs at the same time (benchmarks, replay checks) use different domains.
+
+    Reads no environment variable and sets none.
+    """
+    return 1 + os.getpid() % DOMAIN_SPAN
+
+
+@contextmanager
+def default_domain(domain_id: int) -> Iterator[int]:
+    """Graphs built in the block without a ``domain_id`` (and with no ``ROS_DOMAIN_ID`` in the
+    environment) use ``domain_id``: a domain for code, such as ``run_loop``, that builds its
+    own :class:`InProcessGraph`."""
+    global _default_domain_id
+    saved, _default_domain_id = _default_domain_id, domain_id
+    try:
+        yield domain_id
+    finally:
+        _default_domain_id = saved
 
 
 def parameter_overrides(parameters: dict[str, Any] | None) -> list[Parameter]:
@@ -35,10 +74,13 @@ class InProcessGraph:
     Parameters
     ----------
     domain_id : int, optional
-        DDS domain; ``None`` takes ``ROS_DOMAIN_ID`` (default 0).
+        DDS domain; ``None`` takes ``ROS_DOMAIN_ID`` if set, else the domain of an enclosing
+        :func:`default_domain`, else 0.
     """
 
     def __init__(self, domain_id: int | None = None) -> None:
+        if domain_id is None and "ROS_DOMAIN_ID" not in os.environ:
+            domain_id = _default_domain_id
         self.context = Context()
         init_kwargs: dict[str, Any] = {"context": self.context}
         if domain_id is not None:
@@ -46,6 +88,7 @@ class InProcessGraph:
         rclpy.init(**init_kwargs)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.nodes: list[Node] = []
+        self._helpers: list[Node] = []
 
     def add_node(
         self,
@@ -81,11 +124,19 @@ class InProcessGraph:
             self.executor.spin_once(timeout_sec=step_s)
         return True
 
+    def add_helper(self, node: Node) -> Node:
+        """Spin ``node`` (built in this context) with the graph and destroy it on close; it is
+        not one of :attr:`nodes`, the graph's own."""
+        self._helpers.append(node)
+        self.executor.add_node(node)
+        return node
+
     def close(self) -> None:
-        for node in self.nodes:
+        for node in self.nodes + self._helpers:
             self.executor.remove_node(node)
             node.destroy_node()
         self.nodes.clear()
+        self._helpers.clear()
         self.executor.shutdown()
         rclpy.try_shutdown(context=self.context)
 
@@ -94,3 +145,92 @@ class InProcessGraph:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class MessageCollector:
+    """Keeps every message received on one topic, in arrival order."""
+
+    def __init__(self) -> None:
+        self.messages: list[Any] = []
+
+    def __call__(self, message: Any) -> None:
+        self.messages.append(message)
+
+    def __len__(self) -> int:
+        return len(self.messages)
+
+    @property
+    def last(self) -> Any:
+        return self.messages[-1]
+
+
+class GraphProbe:
+    """A node on an :class:`InProcessGraph` that publishes, collects and waits.
+
+    Parameters
+    ----------
+    graph : InProcessGraph
+        The graph it spins with (and is destroyed with).
+    name : str
+        Its node name on the graph.
+    """
+
+    def __init__(self, graph: InProcessGraph, name: str = "graph_probe") -> None:
+        self.graph = graph
+        self.node = graph.add_helper(Node(name, context=graph.context))
+        self._clock = self.node.create_publisher(Clock, "/clock", 10)
+        self._publishers: dict[str, Any] = {}
+
+    def publish_clock(self, time_s: float) -> None:
+        """Set sim time for every node with ``use_sim_time``; spins so they see it."""
+        self._clock.publish(Clock(clock=s_to_stamp(time_s)))
+        for _ in range(3):
+            self.graph.spin_once(0.005)
+
+    def publisher(
+        self, topic: str, message_type: Any, qos: QoSProfile = RELIABLE_QOS, wait_s: float = 0.0
+    ) -> Any:
+        """The probe's publisher of ``topic``, made on first use; a new one waits up to
+        ``wait_s`` for a subscriber."""
+        if topic not in self._publishers:
+            self._publishers[topic] = self.node.create_publisher(message_type, topic, qos)
+            if wait_s > 0:
+                self.wait_for_subscribers(topic, wait_s)
+        return self._publishers[topic]
+
+    def publish(self, topic: str, message: Any, qos: QoSProfile = RELIABLE_QOS) -> None:
+        """Publish ``message``; the first message on a topic waits for a subscriber first."""
+        if topic not in self._publishers:
+            self.publisher(topic, type(message), qos)
+            if self.wait_for_subscribers(topic):
+                # The writer has seen the reader; give the reader time to see the writer too,
+                # or a first message can be dropped by discovery still in progress.
+                self.graph.spin_until(lambda: False, 0.3)
+        self._publishers[topic].publish(message)
+
+    def wait_for_subscribers(self, topic: str, timeout_s: float = 10.0) -> bool:
+        publisher = self._publishers[topic]
+        return self.graph.spin_until(lambda: publisher.get_subscription_count() > 0, timeout_s)
+
+    def collect(
+        self, topic: str, message_type: Any, qos: QoSProfile = RELIABLE_QOS
+    ) -> MessageCollector:
+        collector = MessageCollector()
+        self.node.create_subscription(message_type, topic, collector, qos)
+        return collector
+
+    def wait_for(self, collector: MessageCollector, count: int = 1, timeout_s: float = 5.0) -> Any:
+        """Spin until ``collector`` holds ``count`` messages; return the last; else TimeoutError."""
+        if not self.graph.spin_until(lambda: len(collector) >= count, timeout_s):
+            raise TimeoutError(f"got {len(collector)} of {count} messages within {timeout_s} s")
+        return collector.last
+
+
+__all__ = [
+    "GraphProbe",
+    "InProcessGraph",
+    "MessageCollector",
+    "default_domain",
+    "free_domain_id",
+    "parameter_overrides",
+]

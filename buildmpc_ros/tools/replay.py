@@ -17,7 +17,12 @@ import numpy as np
 from buildmpc_ros.bags import topics
 from buildmpc_ros.bags.dataset import BUILDING_RECORD
 from buildmpc_ros.bags.reader import BagReader
+from buildmpc_ros.msg import DutyCycles
+from buildmpc_ros.nodes.bag_recorder import message_class
 from buildmpc_ros.nodes.base import RELIABLE_QOS, stamp_to_s
+from buildmpc_ros.nodes.graph import GraphProbe, InProcessGraph, free_domain_id
+from buildmpc_ros.nodes.hysteresis_controller import HysteresisControllerNode
+from buildmpc_ros.nodes.mpc_node import MpcNode
 
 #: Controller inputs replayed from the bag.
 INPUT_TOPICS = (
@@ -27,6 +32,10 @@ INPUT_TOPICS = (
     topics.ROOM_ENERGY,
     topics.ROOM_STATES,
 )
+#: Name of the node that publishes the bag's inputs and collects the controller's answers.
+PROBE_NODE = "replay_check"
+#: Wall time a new input publisher waits for the controller's subscription, s.
+DISCOVERY_TIMEOUT_S = 5.0
 
 
 @dataclass
@@ -70,10 +79,6 @@ def replay_check(
     timeout_s: float = 10.0,
 ) -> ReplayReport:
     """Replay ``folder`` into a fresh controller; see the module docstring."""
-    from buildmpc_ros.msg import DutyCycles
-    from buildmpc_ros.nodes.bag_recorder import message_class
-    from buildmpc_ros.testing import MessageCollector, RosHarness
-
     with BagReader(folder) as bag:
         recorded_config = _recorded_config(bag)
         recorded_duty = {
@@ -88,14 +93,10 @@ def replay_check(
             controller = "mpc" if recorded_name.startswith("mpc") else "hysteresis"
         parameters = recorded_config
         if controller == "hysteresis":
-            from buildmpc_ros.nodes.hysteresis_controller import HysteresisControllerNode
-
             node_class = HysteresisControllerNode
             if recorded_name == "hysteresis_schedule":
                 parameters = {**parameters, "hysteresis": {"setpoint_source": "schedule"}}
         else:
-            from buildmpc_ros.nodes.mpc_node import MpcNode
-
             if model is None:
                 raise ValueError("replaying an MPC run needs its model file (--model)")
             node_class = MpcNode
@@ -103,16 +104,17 @@ def replay_check(
         types = {info.name: info.type for info in bag.topics()}
         available = [name for name in INPUT_TOPICS if name in types]
         report = ReplayReport(controller=controller, tolerance=tolerance)
-        with RosHarness() as ros:
+        # A domain of its own: the replayed controller hears only this bag.
+        with InProcessGraph(free_domain_id()) as ros:
             ros.add_node(node_class, params_file=config, parameters=parameters)
-            answers = MessageCollector()
-            ros.helper.create_subscription(DutyCycles, topics.DUTY_CYCLES, answers, RELIABLE_QOS)
+            probe = GraphProbe(ros, PROBE_NODE)
+            answers = probe.collect(topics.DUTY_CYCLES, DutyCycles)
             publishers = {
-                name: ros.helper.create_publisher(message_class(types[name]), name, RELIABLE_QOS)
+                name: probe.publisher(
+                    name, message_class(types[name]), RELIABLE_QOS, DISCOVERY_TIMEOUT_S
+                )
                 for name in available
             }
-            for publisher in publishers.values():
-                ros.spin_until(lambda p=publisher: p.get_subscription_count() > 0, 5.0)
             messages = list(bag.messages(available))
             for index, (topic, _, log_ns, cdr) in enumerate(messages):
                 publishers[topic].publish(cdr)

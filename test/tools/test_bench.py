@@ -14,14 +14,15 @@ import math
 import numpy as np
 import pytest
 
+from buildmpc_ros.core.units import DAY_S
 from buildmpc_ros.tools.bench import (
-    format_table,
     impulse_gains,
     parse_sections,
     random_building,
     relative_difference,
 )
 from buildmpc_ros.tools.cli import main
+from buildmpc_ros.tools.common import markdown_table
 
 #: OSQP runs at 1e-7 with polishing, CVXOPT at its defaults: their plans must cost the same.
 OBJECTIVE_TOLERANCE = 1e-3
@@ -111,7 +112,7 @@ def test_scaling_loop_and_bag_sections_report_positive_figures(quick_run):
     }
     for run in runs:
         assert _positive(run["wall_s"]) and _positive(run["speedup"])
-        assert run["speedup"] == pytest.approx(run["days"] * 86400 / run["wall_s"])
+        assert run["speedup"] == pytest.approx(run["days"] * DAY_S / run["wall_s"])
         assert run["year_wall_s"] == pytest.approx(run["wall_s"] * 365 / run["days"])
         assert run.get("lost_commands", 0) == 0
 
@@ -150,7 +151,7 @@ def test_bad_options_fail_with_a_message(capsys):
 
 
 def test_helpers():
-    table = format_table(["a", "long name"], [[1.0, None], [0.000012, "x"]]).splitlines()
+    table = markdown_table(["a", "long name"], [[1.0, None], [0.000012, "x"]]).splitlines()
     assert table[0] == "| a       | long name |"
     assert table[2] == "| 1       | –         |"
     assert table[3] == "| 1.2e-05 | x         |"
