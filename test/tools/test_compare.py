@@ -12,6 +12,7 @@ import pytest
 from buildmpc_ros.core.config import LoopConfig, parse_time
 from buildmpc_ros.core.metrics import J_PER_KWH
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, Dataset
+from buildmpc_ros.core.units import DAY_S
 from buildmpc_ros.tools import compare
 from buildmpc_ros.tools.cli import main
 
@@ -49,6 +50,10 @@ def test_quick_writes_report_figures_and_numbers(quick_run):
     _, output = quick_run
     report = (output / "report.md").read_text()
     assert "buildmpc compare --quick" in report
+    # Settings quoted from the code's constants.
+    assert "horizon 12 steps × 30 min = 6 h, R = 1, λ = 100" in report
+    assert "within ±10 % of its energy and at most 0.5 K·h/day" in report
+    assert "set point 22 °C heating, 24 °C cooling, band 1 K" in report
     for section in ("## Heating period", "## Cooling period", "## Reading", "## Fallbacks"):
         assert section in report
     figures = sorted(p.name for p in (output / "figures").glob("*.png"))
@@ -175,7 +180,7 @@ def test_daily_samples_sum_complete_local_days():
     ghi = rng.uniform(0, 400, rows)
     data = _dataset(time_s, energy, ambient, ghi, MODE_HEATING)
     days = compare.daily_samples(data, MODE_HEATING, "Europe/Rome")
-    assert days.day_start_s.tolist() == [start + d * 86400.0 for d in range(3)]
+    assert days.day_start_s.tolist() == [start + d * DAY_S for d in range(3)]
     for d in range(3):
         rows_of_day = slice(48 * d, 48 * (d + 1))
         weather = slice(48 * d + 1, 48 * (d + 1) + 1)  # the step ending after the energy's
@@ -187,7 +192,7 @@ def test_daily_samples_sum_complete_local_days():
     switched = _dataset(time_s, energy, ambient, ghi, MODE_HEATING)
     switched.mode[48 + 5] = MODE_COOLING
     kept = compare.daily_samples(switched, MODE_HEATING, "Europe/Rome").day_start_s
-    assert kept.tolist() == [start, start + 2 * 86400.0]
+    assert kept.tolist() == [start, start + 2 * DAY_S]
     # In cooling the (negative) cooling energy counts, positive entries not at all.
     cooling = compare.daily_samples(
         _dataset(time_s, -energy, ambient, ghi, MODE_COOLING), MODE_COOLING, "Europe/Rome"
@@ -210,18 +215,18 @@ def test_degree_day_analysis_recovers_known_lines():
         "armax": compare.DailySamples(np.arange(20.0), {"total": mpc_energy}, ambient, irradiation),
     }
     analysis = compare.degree_day_analysis(samples, "heating")
-    fit = analysis["fits"]["hysteresis"]
-    assert fit["theta_dd_kwh_per_kd"] == pytest.approx(theta_dd)
-    assert fit["theta_sol_kwh_per_kwh_m2"] == pytest.approx(theta_sol)
-    assert fit["c_kwh"] == pytest.approx(c)
-    assert fit["r2"] == pytest.approx(1.0)
-    assert analysis["reference"] == "hysteresis"
+    fit = analysis.fit_of("hysteresis")
+    assert fit.theta_dd == pytest.approx(theta_dd)
+    assert fit.theta_sol == pytest.approx(theta_sol)
+    assert fit.c == pytest.approx(c)
+    assert fit.r2 == pytest.approx(1.0)
+    assert analysis.reference == "hysteresis"
     hdsd = hdd + theta_sol / theta_dd * irradiation
-    np.testing.assert_allclose(analysis["dsd"]["armax"], hdsd)
-    line = analysis["lines"]["armax"]
-    assert line["slope_kwh_per_dsd"] == pytest.approx(0.6 * theta_dd)
-    assert line["intercept_kwh"] == pytest.approx(0.6 * c)
-    for value in analysis["savings_at"]["armax"]["hysteresis"].values():
+    np.testing.assert_allclose(analysis.dsd["armax"], hdsd)
+    line = analysis.line_of("armax")
+    assert line.slope_kwh_per_dsd == pytest.approx(0.6 * theta_dd)
+    assert line.intercept_kwh == pytest.approx(0.6 * c)
+    for value in analysis.savings_at["armax"]["hysteresis"].values():
         assert value == pytest.approx(0.4)
 
 
@@ -243,16 +248,16 @@ def test_degree_day_analysis_against_the_training_baseline():
         "armax": days(13, 22.0, 27.0, 0.7),
     }
     analysis = compare.degree_day_analysis(samples, "cooling")
-    assert analysis["reference"] == compare.BASELINE_YEAR
-    year = analysis["fits"][compare.BASELINE_YEAR]
-    assert year["theta_dd_kwh_per_kd"] == pytest.approx(1.2, rel=1e-2)
-    assert year["solar_ratio"] == pytest.approx(0.8 / 1.2, rel=1e-2)
+    assert analysis.reference == compare.BASELINE_YEAR
+    year = analysis.fit_of(compare.BASELINE_YEAR)
+    assert year.theta_dd == pytest.approx(1.2, rel=1e-2)
+    assert year.solar_ratio == pytest.approx(0.8 / 1.2, rel=1e-2)
     # The same controller as the reference: no saving; 0.7 x the energy: 30 % at any DSD.
-    assert analysis["own_days_saving"]["hysteresis"] == pytest.approx(0.0, abs=2e-3)
-    assert analysis["own_days_saving"]["armax"] == pytest.approx(0.3, abs=2e-3)
-    assert analysis["year_saving"]["armax"] == pytest.approx(0.3, abs=2e-3)
+    assert analysis.own_days_saving["hysteresis"] == pytest.approx(0.0, abs=2e-3)
+    assert analysis.own_days_saving["armax"] == pytest.approx(0.3, abs=2e-3)
+    assert analysis.year_saving["armax"] == pytest.approx(0.3, abs=2e-3)
     # The ratio of the noisy reference fit is not exactly that of the runs' exact lines.
-    for value in analysis["savings_at"]["armax"]["hysteresis"].values():
+    for value in analysis.savings_at["armax"]["hysteresis"].values():
         assert value == pytest.approx(0.3, abs=1e-4)
 
 
@@ -260,8 +265,9 @@ def test_degree_day_analysis_reports_too_few_days():
     one_day = compare.DailySamples(np.zeros(1), {"total": np.ones(1)}, np.zeros(1), np.ones(1))
     samples = {"hysteresis": one_day}
     analysis = compare.degree_day_analysis(samples, "cooling")
-    assert "error" in analysis["fits"]["hysteresis"]
-    assert analysis["reference"] is None
+    assert analysis.fit_of("hysteresis") is None
+    assert "error" in analysis.to_json()["fits"]["hysteresis"]
+    assert analysis.reference is None
 
 
 def test_training_key_changes_with_its_parameters():
