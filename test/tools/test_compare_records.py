@@ -15,7 +15,8 @@ from buildmpc_ros.core.metrics import J_PER_KWH
 from buildmpc_ros.core.types import MODE_HEATING, Dataset
 from buildmpc_ros.core.units import DAY_S
 from buildmpc_ros.tools import compare
-from buildmpc_ros.tools.compare.report import CSV_COLUMNS, csv_row, is_close_to_oracle
+from buildmpc_ros.tools.compare.report import is_close_to_oracle
+from buildmpc_ros.tools.compare.tables import CSV_COLUMNS, csv_row
 
 COMMITTED = Path(__file__).resolve().parents[2] / "results" / "comparison" / "results.json"
 

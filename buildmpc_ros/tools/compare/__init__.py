@@ -28,25 +28,18 @@ process boundary as plain data, and nothing read from the cache can execute code
 
 Modules: :mod:`.options` (what runs, the paper's settings), :mod:`.cache` (keys, training set,
 run records), :mod:`.runs` (model fits and closed-loop runs in worker processes),
-:mod:`.analysis` (typed run summaries, comparisons, HDSD/CDSD regressions), :mod:`.figures`,
-:mod:`.report` (``report.md``, ``summary.csv``), :mod:`.command` (the whole comparison and its
+:mod:`.summary` (typed run summaries and their comparisons), :mod:`.analysis` (HDSD/CDSD
+regressions), :mod:`.figures`, :mod:`.tables` (Markdown tables, ``summary.csv``), :mod:`.report`
+(``report.md``), :mod:`.command` (the whole comparison and its
 command line).
 """
 
 from buildmpc_ros.tools.compare.analysis import (
-    ControlSteps,
     DailySamples,
     DegreeDayAnalysis,
-    OracleGap,
     RegressionLine,
-    RunSummary,
-    SolveTimes,
-    ViolationSides,
-    add_comparisons,
     daily_samples,
     degree_day_analysis,
-    run_summary,
-    violation_sides_kh,
 )
 from buildmpc_ros.tools.compare.cache import (
     RunOutput,
@@ -83,7 +76,7 @@ from buildmpc_ros.tools.compare.options import (
     model_hyperparameters,
     mpc_settings,
 )
-from buildmpc_ros.tools.compare.report import command_line, write_csv, write_report
+from buildmpc_ros.tools.compare.report import command_line, write_report
 from buildmpc_ros.tools.compare.runs import (
     ModelFit,
     RunTask,
@@ -93,6 +86,17 @@ from buildmpc_ros.tools.compare.runs import (
     train_models,
     train_task,
 )
+from buildmpc_ros.tools.compare.summary import (
+    ControlSteps,
+    OracleGap,
+    RunSummary,
+    SolveTimes,
+    ViolationSides,
+    add_comparisons,
+    run_summary,
+    violation_sides_kh,
+)
+from buildmpc_ros.tools.compare.tables import write_csv
 
 __all__ = [
     "BASELINES",

@@ -12,14 +12,7 @@ from typing import Any
 from buildmpc_ros.core.config import LoopConfig, format_time
 from buildmpc_ros.core.types import Dataset
 from buildmpc_ros.tools.common import write_json
-from buildmpc_ros.tools.compare.analysis import (
-    DailySamples,
-    Summaries,
-    add_comparisons,
-    daily_samples,
-    degree_day_analysis,
-    run_summary,
-)
+from buildmpc_ros.tools.compare.analysis import DailySamples, daily_samples, degree_day_analysis
 from buildmpc_ros.tools.compare.cache import RunOutput, TrainingSet, training_dataset
 from buildmpc_ros.tools.compare.figures import (
     Figures,
@@ -48,10 +41,11 @@ from buildmpc_ros.tools.compare.report import (
     ReportInputs,
     WallTimes,
     command_line,
-    write_csv,
     write_report,
 )
 from buildmpc_ros.tools.compare.runs import ModelFit, closed_loop_runs, train_models
+from buildmpc_ros.tools.compare.summary import Summaries, add_comparisons, run_summary
+from buildmpc_ros.tools.compare.tables import write_csv
 
 
 @dataclass

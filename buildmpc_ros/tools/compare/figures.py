@@ -13,8 +13,9 @@ import numpy as np
 from buildmpc_ros.core.config import LoopConfig, format_time
 from buildmpc_ros.core.types import Dataset
 from buildmpc_ros.core.units import DAY_S, WEEK_S
-from buildmpc_ros.tools.compare.analysis import DailySamples, DegreeDayAnalysis, Summaries
+from buildmpc_ros.tools.compare.analysis import DailySamples, DegreeDayAnalysis
 from buildmpc_ros.tools.compare.options import BASELINE_YEAR, FIGURE_ROOM, PERIODS
+from buildmpc_ros.tools.compare.summary import Summaries
 
 _COLOURS = {
     BASELINE_YEAR: "lightsteelblue",
