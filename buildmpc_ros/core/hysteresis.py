@@ -56,6 +56,13 @@ class Hysteresis:
         """(R,) bool array: the latched valve state of each room."""
         return self._on.copy()
 
+    @state.setter
+    def state(self, on: np.ndarray) -> None:
+        on = np.asarray(on, dtype=bool)
+        if on.shape != self._on.shape:
+            raise ValueError(f"state must have shape {self._on.shape}, got {on.shape}")
+        self._on = on.copy()
+
     def reset(self) -> None:
         """Close every valve (forget the latched states)."""
         self._on[:] = False

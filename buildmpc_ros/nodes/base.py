@@ -10,8 +10,10 @@ from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.time import Time
 from std_msgs.msg import Header
@@ -43,30 +45,101 @@ class BuildmpcNode(Node):
     Parameters are declared automatically from the overrides so that a building description of
     any number of rooms can be given in one ROS 2 parameter YAML file; :meth:`parameters_dict`
     returns them as a nested dict for the typed configs of the core.
+
+    Changes while running (``ros2 param set``, the ``set_parameters`` service): a name the node
+    does not have is refused, and so is a value of another type (rclpy checks the declared
+    type). Names in :attr:`LIVE_PARAMETERS` are checked by :meth:`live_update` against the
+    node's typed configuration and take effect from the next control step; every other
+    parameter is read once at start-up, and a change is refused with that reason.
     """
+
+    #: Parameters an operator may change while the node runs: exact names, or prefixes ending
+    #: in "." for a whole section. A node that lists any overrides :meth:`live_update`.
+    LIVE_PARAMETERS: tuple[str, ...] = ()
 
     def __init__(self, node_name: str, **kwargs: Any) -> None:
         kwargs.setdefault("automatically_declare_parameters_from_overrides", True)
+        # Overrides of any name must be accepted at start-up (rooms are named by the file);
+        # names that were not there at start-up are refused later by the callback below.
         kwargs.setdefault("allow_undeclared_parameters", True)
         super().__init__(node_name, **kwargs)
         self._diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, RELIABLE_QOS)
+        self._declaring = False
+        self._pending_update: Callable[[], None] | None = None
+        self.add_on_set_parameters_callback(self._check_parameter_change)
+        self.add_post_set_parameters_callback(self._apply_parameter_change)
+
+    def declare_live_defaults(self, values: dict[str, Any]) -> None:
+        """Declare the live parameters the params file left out (dotted name → effective
+        value), so that ``ros2 param get/set`` find them."""
+        self._declaring = True
+        try:
+            for name, value in values.items():
+                if not self.has_parameter(name):
+                    self.declare_parameter(name, value)
+        finally:
+            self._declaring = False
+
+    def is_live(self, name: str) -> bool:
+        """Whether parameter ``name`` may change while the node runs."""
+        return any(
+            name == live or (live.endswith(".") and name.startswith(live))
+            for live in self.LIVE_PARAMETERS
+        )
+
+    def live_update(self, params: dict[str, Any]) -> Callable[[], None]:
+        """Check ``params`` (every parameter, with the requested changes, nested as in
+        :meth:`parameters_dict`); return what applies them. Raises ValueError with the reason
+        when they are invalid. Nodes with live parameters override this."""
+        raise ValueError("this node has no parameters that can change while it runs")
+
+    def _check_parameter_change(self, parameters: list[Parameter]) -> SetParametersResult:
+        if self._declaring:
+            return SetParametersResult(successful=True)
+        parameters = [p for p in parameters if p.name not in _RCLPY_PARAMETERS]
+        if not parameters:  # use_sim_time and the like: rclpy's own, handled by rclpy
+            return SetParametersResult(successful=True)
+        for parameter in parameters:
+            name = parameter.name
+            if not self.has_parameter(name):
+                return _refused(f"{self.get_name()} has no parameter {name!r}")
+            if parameter.type_ == Parameter.Type.NOT_SET:
+                return _refused(f"parameter {name!r} cannot be deleted")
+            if not self.is_live(name):
+                return _refused(
+                    f"{name} is read at start-up only; restart {self.get_name()} to change it"
+                    + (
+                        f" (it can change while running: {', '.join(self.LIVE_PARAMETERS)})"
+                        if self.LIVE_PARAMETERS
+                        else ""
+                    )
+                )
+        values = {name: p.value for name, p in self._parameters.items()}
+        values.update({p.name: p.value for p in parameters})
+        try:
+            self._pending_update = self.live_update(_nested(values))
+        except ValueError as error:
+            return _refused(f"{', '.join(p.name for p in parameters)}: {error}")
+        return SetParametersResult(successful=True)
+
+    def _apply_parameter_change(self, parameters: list[Parameter]) -> None:
+        if self._pending_update is None:
+            return
+        update, self._pending_update = self._pending_update, None
+        update()
+        changed = ", ".join(f"{p.name} = {p.value}" for p in parameters)
+        self.get_logger().info(f"{changed}: in effect from the next control step")
 
     def parameters_dict(self, prefix: str = "") -> dict[str, Any]:
         """All parameters (below ``prefix``) as a nested dict, dotted names split into levels."""
-        nested: dict[str, Any] = {}
-        for name, parameter in self._parameters.items():
-            if prefix and not name.startswith(prefix + "."):
-                continue
-            key = name[len(prefix) + 1 :] if prefix else name
-            if key in _RCLPY_PARAMETERS or key.startswith("qos_overrides."):
-                continue
-            level = nested
-            *parents, leaf = key.split(".")
-            for part in parents:
-                level = level.setdefault(part, {})
-            value = parameter.value
-            level[leaf] = list(value) if isinstance(value, (list, tuple)) else value
-        return nested
+        values = {name: parameter.value for name, parameter in self._parameters.items()}
+        if prefix:
+            values = {
+                name[len(prefix) + 1 :]: value
+                for name, value in values.items()
+                if name.startswith(prefix + ".")
+            }
+        return _nested(values)
 
     def param(self, name: str, default: Any) -> Any:
         """The value of parameter ``name``, or ``default`` if it was not given."""
@@ -120,6 +193,24 @@ class BuildmpcNode(Node):
         self._diagnostics.publish(
             DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status])
         )
+
+
+def _nested(values: dict[str, Any]) -> dict[str, Any]:
+    """Dotted parameter names → nested dict (rclpy's own parameters left out)."""
+    nested: dict[str, Any] = {}
+    for key, value in values.items():
+        if key in _RCLPY_PARAMETERS or key.startswith("qos_overrides."):
+            continue
+        level = nested
+        *parents, leaf = key.split(".")
+        for part in parents:
+            level = level.setdefault(part, {})
+        level[leaf] = list(value) if isinstance(value, (list, tuple)) else value
+    return nested
+
+
+def _refused(reason: str) -> SetParametersResult:
+    return SetParametersResult(successful=False, reason=reason)
 
 
 def fault_schedule(

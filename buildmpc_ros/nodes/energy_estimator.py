@@ -49,6 +49,7 @@ class EnergyEstimatorNode(BuildmpcNode):
         self._valid = True
         self._open_instant: float | None = None  # control instant seen but not yet closed
         self._last_closed_s = -math.inf
+        self._first_instant_s: float | None = None
 
     def on_meter(self, message: HeatMeter) -> None:
         stamp_s = stamp_to_s(message.header.stamp)
@@ -75,7 +76,8 @@ class EnergyEstimatorNode(BuildmpcNode):
         open_s = self._open_instant
         if open_s is not None and stamp_s > open_s:
             self._open_instant = None
-            if open_s > self._last_closed_s:
+            # The first instant ends no metered step: nothing was missed (start-up).
+            if open_s > self._last_closed_s and open_s != self._first_instant_s:
                 self.episode(
                     "meter",
                     True,
@@ -87,6 +89,8 @@ class EnergyEstimatorNode(BuildmpcNode):
                     self.publish(open_s)
         if self.config.is_control_instant(stamp_s) and stamp_s > self._last_closed_s:
             self._open_instant = stamp_s
+            if self._first_instant_s is None:
+                self._first_instant_s = stamp_s
 
     def match(self) -> None:
         for stamp_s in sorted(set(self._meters) & set(self._valves)):

@@ -8,9 +8,13 @@ cooling mode), publishes ``/control/duty_cycles``, the topic the MPC uses too.
 Parameters (``hysteresis.*``): ``band_k`` (1.0), ``setpoint_source`` ("occupant": the fixed
 occupant set points ``setpoint.heating_c`` / ``setpoint.cooling_c``; "schedule": follow the
 MPC's comfort schedule), ``mode`` ("auto": follow the heat meter, or "heating"/"cooling").
+The band, the set points and the comfort schedule can change while the node runs (``ros2
+param set``) and take effect from the next control step; the valves' latched states are kept.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 from buildmpc_ros.bags import topics
 from buildmpc_ros.core.baseline import BaselineController
@@ -27,6 +31,8 @@ from buildmpc_ros.nodes.convert import MessageError, duty_msg, room_states_from_
 
 
 class HysteresisControllerNode(BuildmpcNode):
+    LIVE_PARAMETERS = ("hysteresis.band_k", "setpoint.", "comfort.")
+
     def __init__(self, **kwargs) -> None:
         super().__init__("hysteresis_controller", **kwargs)
         try:
@@ -44,6 +50,17 @@ class HysteresisControllerNode(BuildmpcNode):
         self.publisher = self.create_publisher(DutyCycles, topics.DUTY_CYCLES, RELIABLE_QOS)
         self.create_subscription(RoomStates, topics.ROOM_STATES, self.on_states, RELIABLE_QOS)
         self.create_subscription(HeatMeter, topics.HEAT_METER, self.on_meter, RELIABLE_QOS)
+        self.declare_live_defaults({"hysteresis.band_k": self.controller.band_k})
+
+    def live_update(self, params: dict) -> Callable[[], None]:
+        config = LoopConfig.from_dict(params)
+        controller = BaselineController.from_dict(config, params.get("hysteresis", {}))
+        controller.hysteresis.state = self.controller.hysteresis.state
+
+        def apply() -> None:
+            self.config, self.controller = config, controller
+
+        return apply
 
     def on_meter(self, message: HeatMeter) -> None:
         stamp = stamp_to_s(message.header.stamp)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -72,6 +73,9 @@ _MAX_KEPT = 8
 
 
 class MpcNode(BuildmpcNode):
+    #: R, λ, the comfort schedule and the set points of the fallback law.
+    LIVE_PARAMETERS = ("mpc.input_weight", "mpc.slack_weight", "comfort.", "setpoint.")
+
     def __init__(self, **kwargs) -> None:
         super().__init__("mpc_node", **kwargs)
         try:
@@ -122,6 +126,19 @@ class MpcNode(BuildmpcNode):
         self._pending_since = 0.0
         self._first_instant: float | None = None
         self.create_timer(0.05, self.on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        settings = self.policy.settings
+        self.declare_live_defaults(
+            {"mpc.input_weight": settings.input_weight, "mpc.slack_weight": settings.slack_weight}
+        )
+
+    def live_update(self, params: dict) -> Callable[[], None]:
+        config = LoopConfig.from_dict(params)
+        policy = MpcPolicy(config, self.policy.model, MpcSettings.from_dict(params.get("mpc", {})))
+
+        def apply() -> None:
+            self.config, self.policy = config, policy
+
+        return apply
 
     # -- inputs -------------------------------------------------------------------------
     def stale_or_ahead(self, what: str, *stamps_s: float) -> bool:

@@ -113,6 +113,7 @@ class PlantSimulatorNode(BuildmpcNode):
         if self.time_mode == "sim":
             self._started_wall_s = self._wall.now().nanoseconds * 1e-9
             self._endpoints, self._endpoints_since_s = -1, self._started_wall_s
+            self._announced = False
             self._kickoff = self.create_timer(0.2, self.on_kickoff, clock=self._wall)
             self.create_timer(0.05, self.on_watchdog, clock=self._wall)
         else:
@@ -145,8 +146,25 @@ class PlantSimulatorNode(BuildmpcNode):
             for topic in topics.graph_topics(self.rooms)
         )
 
+    def _unmatched(self) -> list[str]:
+        """What the plant still waits for before it starts the clock, as log phrases."""
+        missing = [
+            f"a subscriber of {publisher.topic_name}"
+            for publisher in self._outputs
+            if publisher.get_subscription_count() == 0
+        ]
+        if self.count_publishers(topics.VALVE_COMMAND) == 0:
+            missing.append(f"a publisher of {topics.VALVE_COMMAND}")
+        return missing
+
     def on_kickoff(self) -> None:
         now_s = self._wall.now().nanoseconds * 1e-9
+        if not self._announced and self.startup_wait_s > 0:
+            self._announced = True
+            self.get_logger().info(
+                f"waiting up to {self.startup_wait_s:g} s (plant.startup_wait_s) for the graph: "
+                f"{', '.join(self._unmatched()) or 'its endpoints to settle'}"
+            )
         if now_s - self._started_wall_s < self.startup_wait_s:
             # Ready once the plant's own topics are matched and no endpoint of the graph has
             # appeared for STARTUP_SETTLE_S: the other nodes discover each other meanwhile.
@@ -157,6 +175,13 @@ class PlantSimulatorNode(BuildmpcNode):
             if now_s - self._endpoints_since_s < STARTUP_SETTLE_S:
                 return
         self._kickoff.cancel()
+        missing = self._unmatched()
+        if missing and self.startup_wait_s > 0:
+            self.get_logger().warning(
+                f"starting anyway after {self.startup_wait_s:g} s without {', '.join(missing)}"
+            )
+        elif self.startup_wait_s > 0:
+            self.get_logger().info("the graph is ready: starting the clock")
         self.publish_outputs()
 
     def on_command(self, message: ValveStates) -> None:
