@@ -12,6 +12,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
@@ -272,13 +273,14 @@ def run_node(
         print(f"error: {error}", file=sys.stderr)
         return 2
     node = None
+    executor = None
     try:
         node = factory()
-        if done is None:
-            rclpy.spin(node)
-        else:
-            while rclpy.ok() and not done(node):
-                rclpy.spin_once(node, timeout_sec=0.1)
+        # EventsExecutor: see nodes/graph.py for why every wait has a timeout.
+        executor = EventsExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not (done is not None and done(node)):
+            executor.spin_once(timeout_sec=0.1)
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
@@ -290,6 +292,8 @@ def run_node(
         if rclpy.ok():
             raise
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -1,4 +1,12 @@
-"""Several nodes in one process: one rclpy context, one executor, real topics between them."""
+"""Several nodes in one process: one rclpy context, one executor, real topics between them.
+
+The executor is rclpy's EventsExecutor by default: about three times fewer wall seconds per
+callback than the SingleThreadedExecutor in this graph. In rclpy 9.1.2 it dispatches nothing
+while it waits without a timeout (``spin()``, ``spin_once()``,
+``spin_until_future_complete(future)``: timers and subscriptions stay silent, and ``spin()``
+does not even let other Python threads run), so every wait here has a finite timeout
+(:func:`spin_until_done`).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +17,8 @@ from typing import Any
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -29,6 +38,29 @@ def parameter_overrides(parameters: dict[str, Any] | None) -> list[Parameter]:
     return overrides
 
 
+#: Executors by name: ``events`` (the default) or rclpy's classic ``single`` threaded one.
+EXECUTORS: dict[str, Callable[..., Executor]] = {
+    "events": EventsExecutor,
+    "single": SingleThreadedExecutor,
+}
+
+#: Longest single wait of an executor, s: EventsExecutor needs a finite one (module docstring).
+WAIT_SLICE_S = 0.1
+
+
+def make_executor(name: str, context: Context) -> Executor:
+    """The executor called ``name`` (see :data:`EXECUTORS`) for ``context``."""
+    if name not in EXECUTORS:
+        raise ValueError(f"executor must be one of {sorted(EXECUTORS)}, got {name!r}")
+    return EXECUTORS[name](context=context)
+
+
+def spin_until_done(executor: Executor, done: Callable[[], bool]) -> None:
+    """Spin ``executor`` until ``done()`` is true, in finite waits."""
+    while not done() and executor.context.ok():
+        executor.spin_once(timeout_sec=WAIT_SLICE_S)
+
+
 class InProcessGraph:
     """An rclpy context of its own with one single-threaded executor for all its nodes.
 
@@ -36,15 +68,17 @@ class InProcessGraph:
     ----------
     domain_id : int, optional
         DDS domain; ``None`` takes ``ROS_DOMAIN_ID`` (default 0).
+    executor : {"events", "single"}
+        rclpy's EventsExecutor (faster) or SingleThreadedExecutor.
     """
 
-    def __init__(self, domain_id: int | None = None) -> None:
+    def __init__(self, domain_id: int | None = None, executor: str = "events") -> None:
         self.context = Context()
         init_kwargs: dict[str, Any] = {"context": self.context}
         if domain_id is not None:
             init_kwargs["domain_id"] = domain_id
         rclpy.init(**init_kwargs)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = make_executor(executor, self.context)
         self.nodes: list[Node] = []
 
     def add_node(

@@ -17,7 +17,7 @@ from buildmpc_ros.core.config import LoopConfig, parse_time
 from buildmpc_ros.nodes.bag_recorder import BagRecorderNode
 from buildmpc_ros.nodes.energy_estimator import EnergyEstimatorNode
 from buildmpc_ros.nodes.forecast_node import ForecastNode
-from buildmpc_ros.nodes.graph import InProcessGraph
+from buildmpc_ros.nodes.graph import InProcessGraph, spin_until_done
 from buildmpc_ros.nodes.hysteresis_controller import HysteresisControllerNode
 from buildmpc_ros.nodes.plant_simulator import PlantSimulatorNode
 from buildmpc_ros.nodes.sensor_node import SensorNode
@@ -220,7 +220,7 @@ def run_loop(options: LoopOptions, progress: Any = None) -> LoopResult:
                 finished.set_result(True)
 
         timer = plant.create_timer(0.2, check, clock=RosClock(clock_type=ClockType.STEADY_TIME))
-        graph.executor.spin_until_future_complete(finished)
+        spin_until_done(graph.executor, finished.done)
         plant.destroy_timer(timer)
         if progress is not None:
             progress(total_s, total_s)
