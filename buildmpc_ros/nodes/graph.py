@@ -4,6 +4,13 @@
 publishes, collects and waits (for tools that drive a graph, such as ``buildmpc bag
 replay-check``, and for the tests' harness); :func:`free_domain_id` picks a DDS domain for
 the process, and :func:`default_domain` makes it the domain of graphs built without one.
+
+The executor is rclpy's EventsExecutor by default: about three times fewer wall seconds per
+callback than the SingleThreadedExecutor in this graph. In rclpy 9.1.2 it dispatches nothing
+while it waits without a timeout (``spin()``, ``spin_once()``,
+``spin_until_future_complete(future)``: timers and subscriptions stay silent, and ``spin()``
+does not even let other Python threads run), so every wait here has a finite timeout
+(:func:`spin_until_done`).
 """
 
 from __future__ import annotations
@@ -17,7 +24,8 @@ from typing import Any
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
@@ -68,17 +76,42 @@ def parameter_overrides(parameters: dict[str, Any] | None) -> list[Parameter]:
     return overrides
 
 
+#: Executors by name: ``events`` (the default) or rclpy's classic ``single`` threaded one.
+EXECUTORS: dict[str, Callable[..., Executor]] = {
+    "events": EventsExecutor,
+    "single": SingleThreadedExecutor,
+}
+
+#: Longest single wait of an executor, s: EventsExecutor needs a finite one (module docstring).
+WAIT_SLICE_S = 0.1
+
+
+def make_executor(name: str, context: Context) -> Executor:
+    """The executor called ``name`` (see :data:`EXECUTORS`) for ``context``."""
+    if name not in EXECUTORS:
+        raise ValueError(f"executor must be one of {sorted(EXECUTORS)}, got {name!r}")
+    return EXECUTORS[name](context=context)
+
+
+def spin_until_done(executor: Executor, done: Callable[[], bool]) -> None:
+    """Spin ``executor`` until ``done()`` is true, in finite waits."""
+    while not done() and executor.context.ok():
+        executor.spin_once(timeout_sec=WAIT_SLICE_S)
+
+
 class InProcessGraph:
-    """An rclpy context of its own with one single-threaded executor for all its nodes.
+    """An rclpy context of its own with one executor for all its nodes.
 
     Parameters
     ----------
     domain_id : int, optional
         DDS domain; ``None`` takes ``ROS_DOMAIN_ID`` if set, else the domain of an enclosing
         :func:`default_domain`, else 0.
+    executor : {"events", "single"}
+        rclpy's EventsExecutor (faster) or SingleThreadedExecutor.
     """
 
-    def __init__(self, domain_id: int | None = None) -> None:
+    def __init__(self, domain_id: int | None = None, executor: str = "events") -> None:
         if domain_id is None and "ROS_DOMAIN_ID" not in os.environ:
             domain_id = _default_domain_id
         self.context = Context()
@@ -86,7 +119,7 @@ class InProcessGraph:
         if domain_id is not None:
             init_kwargs["domain_id"] = domain_id
         rclpy.init(**init_kwargs)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = make_executor(executor, self.context)
         self.nodes: list[Node] = []
         self._helpers: list[Node] = []
 
