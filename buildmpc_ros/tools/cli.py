@@ -23,7 +23,7 @@ SUBCOMMAND_MODULES = (
     "buildmpc_ros.tools.train",
     "buildmpc_ros.tools.study",
     "buildmpc_ros.tools.compare",
-    "buildmpc_ros.tools.faults",
+    "buildmpc_ros.tools.fault_report",
     "buildmpc_ros.tools.soak",
     "buildmpc_ros.tools.bench",
 )

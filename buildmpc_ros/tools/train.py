@@ -10,9 +10,7 @@ recorded there (one step, and two steps = one hour at Δt = 30 min, the paper's 
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import sys
 import threading
 import time
 from collections.abc import Sequence
@@ -24,6 +22,8 @@ import numpy as np
 
 from buildmpc_ros.core.models.base import FAMILIES, DynamicsModel
 from buildmpc_ros.core.types import Dataset
+from buildmpc_ros.core.units import HOUR_S, MINUTE_S
+from buildmpc_ros.tools.common import is_tty, jsonable, write_json
 
 #: Options that only some families take: option dest -> (flag, families).
 FAMILY_OPTIONS: dict[str, tuple[str, tuple[str, ...]]] = {
@@ -285,7 +285,7 @@ class FitProgress:
     """
 
     def __init__(self, enabled: bool, desc: str) -> None:
-        self.enabled = enabled and sys.stderr.isatty()
+        self.enabled = enabled and is_tty()
         self.desc = desc
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -364,28 +364,13 @@ def train(
             {"room": room, "input": name, "lag": lag, "value": value}
             for room, name, lag, value in model.coefficient_table()
         ]
-    return TrainResult(model, _jsonable(report))
+    return TrainResult(model, jsonable(report))
 
 
 def _period(data: Dataset) -> list[str]:
     from buildmpc_ros.core.config import format_time
 
     return [format_time(float(data.time_s[0])), format_time(float(data.time_s[-1]))]
-
-
-def _jsonable(value: Any) -> Any:
-    """Plain Python types (NaN and infinities become None, as JSON has none)."""
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 # ---------------------------------------------------------------------- text report
@@ -413,16 +398,21 @@ def format_report(report: dict[str, Any]) -> str:
         entries = [*holdout["per_room"].items(), ("all rooms", holdout)]
         for room, values in entries:
             lines.append(
-                f"  {room:<14}{_num(values['mse_1step_c2']):>12}{_num(values['rmse_1step_c']):>13}"
-                f"{_num(values['mse_1h_c2']):>11}{_num(values['rmse_1h_c']):>11}"
+                f"  {room:<14}{_decimals(values['mse_1step_c2']):>12}"
+                f"{_decimals(values['rmse_1step_c']):>13}"
+                f"{_decimals(values['mse_1h_c2']):>11}{_decimals(values['rmse_1h_c']):>11}"
             )
-        lines.append("  (MSE in °C², RMSE in °C; 1 h = 2 open-loop steps of 30 min)")
+        step_min = HOUR_S / HOUR_STEPS / MINUTE_S
+        lines.append(
+            f"  (MSE in °C², RMSE in °C; 1 h = {HOUR_STEPS} open-loop steps of {step_min:g} min)"
+        )
     if "coefficients" in report:
         lines.append(format_coefficients(report["coefficients"]))
     return "\n".join(lines)
 
 
-def _num(value: float | None) -> str:
+def _decimals(value: float | None) -> str:
+    """An MSE or RMSE of the report with four decimals ("n/a" for None: not finite)."""
     return "n/a" if value is None else f"{value:.4f}"
 
 
@@ -475,6 +465,6 @@ def handle(args: argparse.Namespace) -> int:
     print(format_report(result.report))
     print(f"model file    {args.output}")
     if args.report:
-        args.report.write_text(json.dumps(result.report, indent=2, allow_nan=False) + "\n")
+        write_json(args.report, result.report, indent=2)
         print(f"report        {args.report}")
     return 0
