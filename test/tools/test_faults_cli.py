@@ -7,6 +7,7 @@ import json
 import pytest
 
 from buildmpc_ros.tools.cli import main
+from buildmpc_ros.tools.fault_report.analysis import RECOVERY_TOLERANCE_K
 
 
 @pytest.fixture(scope="module")
@@ -23,9 +24,14 @@ def test_quick_run_writes_report_figure_and_numbers(quick):
     assert "buildmpc faults --controller armax" in report and "--quick" in report
     for label in ("valve_link_lost", "sensor_nan(living)", "solver_time_limit"):
         assert f"| {label}" in report
+    assert f"no more than {RECOVERY_TOLERANCE_K:g} K further out" in report
     assert (folder / "faults.png").stat().st_size > 10_000
     numbers = json.loads((folder / "faults.json").read_text())
     assert numbers["reference"]["passed"]
+    assert list(numbers) == [
+        "command", "controller", "start", "days", "seed", "training", "reference", "faults",
+        "wall_s",
+    ]  # fmt: skip
     faults = {entry["fault"]["kind"]: entry for entry in numbers["faults"]}
     assert set(faults) == {"valve_link_lost", "sensor_nan", "solver_time_limit"}
     for entry in faults.values():

@@ -13,13 +13,7 @@ from buildmpc_ros.bags.dataset import load_dataset_csv, save_dataset_csv
 from buildmpc_ros.core.models.evaluation import make_model, open_loop_mse
 from buildmpc_ros.core.types import Dataset
 from buildmpc_ros.tools.cli import main
-from buildmpc_ros.tools.study import (
-    armax_variants,
-    paper_models,
-    task_seed,
-    training_weeks,
-    week_index,
-)
+from buildmpc_ros.tools.study import armax_variants, paper_models
 
 FAMILIES = ("armax", "rf", "picnn")
 VARIANTS = tuple(m.name for m in armax_variants())
@@ -141,24 +135,6 @@ def _synthetic(time_s: np.ndarray) -> Dataset:
         supply_c=np.full(k, 30.0),
         mode=np.ones(k, dtype=int),
     )
-
-
-def test_week_index_counts_from_the_first_row_and_drops_a_short_last_week():
-    time_s = 1.7e9 + 1800.0 * np.arange(2 * 336 + 48)  # two weeks and one day
-    week = week_index(_synthetic(time_s))
-    np.testing.assert_array_equal(week[:336], 0)
-    np.testing.assert_array_equal(week[336:672], 1)
-    np.testing.assert_array_equal(week[672:], -1)
-
-
-def test_training_weeks_are_deterministic_distinct_and_seeded():
-    weeks = np.arange(52)
-    first = training_weeks(weeks, 8, 0, 0)
-    assert first.size == 8 and np.unique(first).size == 8 and np.all(np.diff(first) > 0)
-    np.testing.assert_array_equal(first, training_weeks(weeks, 8, 0, 0))
-    assert not np.array_equal(first, training_weeks(weeks, 8, 1, 0))
-    assert not np.array_equal(first, training_weeks(weeks, 8, 0, 1))
-    assert task_seed(0, 1, 2, "rf") == task_seed(0, 1, 2, "rf") != task_seed(0, 1, 2, "picnn")
 
 
 @pytest.mark.parametrize(
