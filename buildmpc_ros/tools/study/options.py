@@ -26,6 +26,7 @@ QUICK_REPETITIONS = 2
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    # Long: one declaration per option, in the order --help lists them.
     parser = subparsers.add_parser(
         "study",
         help="sample efficiency: 1-hour prediction error versus weeks of training data",
