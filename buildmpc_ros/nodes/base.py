@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 from collections.abc import Callable, Sequence
@@ -11,7 +12,8 @@ from typing import Any
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import ExternalShutdownException
+from rclpy.context import Context
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -30,6 +32,30 @@ RELIABLE_QOS = QoSProfile(
     reliability=QoSReliabilityPolicy.RELIABLE,
     durability=QoSDurabilityPolicy.VOLATILE,
 )
+
+
+#: Executors by name: rclpy's EventsExecutor (the default: about three times fewer wall
+#: seconds per callback in this graph) or its classic single-threaded one.
+EXECUTORS: dict[str, Callable[..., Executor]] = {
+    "events": EventsExecutor,
+    "single": SingleThreadedExecutor,
+}
+
+#: Longest single wait of an executor, s. rclpy 9.1.2's EventsExecutor dispatches nothing
+#: while it waits without a timeout (``spin()``, ``spin_once()``,
+#: ``spin_until_future_complete(future)``), so every wait of ours has this bound.
+WAIT_SLICE_S = 0.1
+
+
+def make_executor(name: str = "events", context: Context | None = None) -> Executor:
+    """The executor called ``name`` (see :data:`EXECUTORS`) for ``context``."""
+    if name not in EXECUTORS:
+        raise ValueError(f"executor must be one of {sorted(EXECUTORS)}, got {name!r}")
+    # EventsExecutor enables faulthandler on sys.stderr, which needs a real file descriptor:
+    # under a captured stderr (pytest, a GUI) it raises; the process's own stderr always works.
+    real_stderr = sys.__stderr__ if sys.__stderr__ is not None else sys.stderr
+    with contextlib.redirect_stderr(real_stderr):
+        return EXECUTORS[name](context=context)
 
 
 #: Parameters every rclpy node has; they are not part of a node's own configuration.
@@ -276,11 +302,10 @@ def run_node(
     executor = None
     try:
         node = factory()
-        # EventsExecutor: see nodes/graph.py for why every wait has a timeout.
-        executor = EventsExecutor()
+        executor = make_executor()
         executor.add_node(node)
         while rclpy.ok() and not (done is not None and done(node)):
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_once(timeout_sec=WAIT_SLICE_S)
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -24,14 +24,13 @@ from typing import Any
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import Executor, SingleThreadedExecutor
-from rclpy.experimental import EventsExecutor
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 
-from buildmpc_ros.nodes.base import RELIABLE_QOS, s_to_stamp
+from buildmpc_ros.nodes.base import RELIABLE_QOS, WAIT_SLICE_S, make_executor, s_to_stamp
 
 #: DDS domains :func:`free_domain_id` picks from: 1 .. DOMAIN_SPAN (0 is everyone's default).
 DOMAIN_SPAN = 100
@@ -74,23 +73,6 @@ def parameter_overrides(parameters: dict[str, Any] | None) -> list[Parameter]:
 
     walk("", parameters or {})
     return overrides
-
-
-#: Executors by name: ``events`` (the default) or rclpy's classic ``single`` threaded one.
-EXECUTORS: dict[str, Callable[..., Executor]] = {
-    "events": EventsExecutor,
-    "single": SingleThreadedExecutor,
-}
-
-#: Longest single wait of an executor, s: EventsExecutor needs a finite one (module docstring).
-WAIT_SLICE_S = 0.1
-
-
-def make_executor(name: str, context: Context) -> Executor:
-    """The executor called ``name`` (see :data:`EXECUTORS`) for ``context``."""
-    if name not in EXECUTORS:
-        raise ValueError(f"executor must be one of {sorted(EXECUTORS)}, got {name!r}")
-    return EXECUTORS[name](context=context)
 
 
 def spin_until_done(executor: Executor, done: Callable[[], bool]) -> None:
