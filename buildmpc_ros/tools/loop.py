@@ -65,6 +65,8 @@ class LoopOptions:
         hours count from ``start``. ``controller_restart`` is not played by the nodes.
     extra : dict
         More parameter overrides for every node (nested dict).
+    executor : {"events", "single"}
+        rclpy executor of the graph (:data:`buildmpc_ros.nodes.base.EXECUTORS`).
     """
 
     start: str = "2025-01-10"
@@ -77,6 +79,7 @@ class LoopOptions:
     model: Path | None = None
     faults: Path | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    executor: str = "events"
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -104,10 +107,15 @@ class LoopOptions:
 
 @dataclass
 class LoopResult:
+    """A finished run: sim and wall seconds, of which ``startup_s`` passed before the plant
+    started the clock (it waits for subscribers of every topic it publishes, up to
+    ``plant.startup_wait_s``), lost valve commands and the bag."""
+
     sim_s: float
     wall_s: float
     lost_commands: int
     bag: Path | None
+    startup_s: float = 0.0
 
     @property
     def speedup(self) -> float:
@@ -181,7 +189,7 @@ def run_loop(options: LoopOptions, progress: Any = None) -> LoopResult:
     if options.controller == "hysteresis_schedule":
         controller_params = _merge(shared, {"hysteresis": {"setpoint_source": "schedule"}})
     wall_start = time.monotonic()
-    with InProcessGraph() as graph:
+    with InProcessGraph(executor=options.executor) as graph:
         plant = graph.add_node(
             PlantSimulatorNode,
             params_file=options.config,
@@ -220,6 +228,8 @@ def run_loop(options: LoopOptions, progress: Any = None) -> LoopResult:
                 finished.set_result(True)
 
         timer = plant.create_timer(0.2, check, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        spin_until_done(graph.executor, lambda: plant.steps > 0 or finished.done())
+        clock_started_s = time.monotonic()
         spin_until_done(graph.executor, finished.done)
         plant.destroy_timer(timer)
         if progress is not None:
@@ -230,6 +240,7 @@ def run_loop(options: LoopOptions, progress: Any = None) -> LoopResult:
     return LoopResult(
         sim_s=total_s,
         wall_s=time.monotonic() - wall_start,
+        startup_s=clock_started_s - wall_start,
         lost_commands=lost,
         bag=options.output,
     )

@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from buildmpc_ros.nodes.base import EXECUTORS
 from buildmpc_ros.tools.loop import CONTROLLERS, SEASONS, LoopOptions, read_loop_config, run_loop
 
 
@@ -39,6 +40,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         type=Path,
         help="fault scenario YAML the nodes play (starts in hours count from --start)",
     )
+    parser.add_argument(
+        "--executor",
+        choices=sorted(EXECUTORS),
+        default="events",
+        help="rclpy executor of the graph (default events: rclpy's EventsExecutor)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--json", type=Path, help="also write the KPIs as JSON to this file")
     parser.set_defaults(handler=handle)
@@ -66,6 +73,7 @@ def handle(args: argparse.Namespace) -> int:
         seed=args.seed,
         model=args.model,
         faults=args.faults,
+        executor=args.executor,
         **({"config": args.config} if args.config else {}),
     )
     config = read_loop_config(options)

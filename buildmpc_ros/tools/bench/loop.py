@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import statistics
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -45,15 +46,16 @@ def loop_run(name: str, via: str, days: float, walls: list[float], **extra: Any)
 def _ros_passes(
     options: LoopOptions, repeat: int, what: str, desc: str, log: Log, progress: bool
 ) -> tuple[list[float], int]:
-    """``repeat`` runs of ``run_loop``: their own wall times, s, and the lost commands."""
+    """``repeat`` runs of ``run_loop``: their wall times from the first step on, s (the
+    plant's start-up wait for subscribers is not the loop's speed), and the lost commands."""
     walls, lost = [], 0
     for _ in range(repeat):
         log.info(f"loop: {what} through ROS, {options.days:g} days ...")
         with SimProgress(enabled=progress, desc=desc) as bar:
             result = run_loop(options, progress=bar.update)
-        walls.append(result.wall_s)
+        walls.append(result.wall_s - result.startup_s)
         lost += result.lost_commands
-        log.info(f"  {result.wall_s:.1f} s")
+        log.info(f"  {result.wall_s:.1f} s, of which {result.startup_s:.1f} s start-up")
     return walls, lost
 
 
@@ -84,12 +86,19 @@ def run_loop_section(
     config = read_loop_config(options)
     start_s = parse_time(options.start)
     section = LoopSection(options.start, YEAR_TARGET_S, [])
-    walls, lost = _ros_passes(
-        options, settings.repeat, "hysteresis", "ros hysteresis", log, progress
-    )
-    section.runs.append(
-        loop_run("hysteresis", "ROS graph", settings.loop_days, walls, lost_commands=lost)
-    )
+    # Both rclpy executors in the same run: the classic one is the reference.
+    for executor, via in (("events", "ROS graph"), ("single", "ROS graph, SingleThreadedExecutor")):
+        walls, lost = _ros_passes(
+            replace(options, executor=executor),
+            settings.repeat,
+            f"hysteresis ({executor} executor)",
+            f"ros hysteresis {executor}",
+            log,
+            progress,
+        )
+        section.runs.append(
+            loop_run("hysteresis", via, settings.loop_days, walls, lost_commands=lost)
+        )
 
     def core_hysteresis(_: Any) -> Any:
         with SimProgress(enabled=progress, desc="core hysteresis") as bar:
