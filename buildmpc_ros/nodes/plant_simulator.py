@@ -225,13 +225,18 @@ class PlantSimulatorNode(BuildmpcNode):
         measured = self.plant.measure() if step is None else step.measured_temperature_c
         noise_var = self.config.building.sensor_noise_k**2
         faults = self.faults
-        stamp_s = time_s if faults is None else faults.reading_stamp_s(time_s)
+        stamp_s = time_s if faults is None else faults.reported_stamp_s(time_s)
         for room, publisher, value in zip(self.rooms, self.temperature_pubs, measured, strict=True):
-            reading = float(value) if faults is None else faults.reading(room, time_s, value)
-            if reading is None:  # silent sensor
+            if faults is None:
+                reported_c = float(value)
+            else:
+                reported_c = faults.reported_temperature_c(room, time_s, value)
+            if reported_c is None:  # silent sensor
                 continue
             publisher.publish(
-                Temperature(header=header(stamp_s, room), temperature=reading, variance=noise_var)
+                Temperature(
+                    header=header(stamp_s, room), temperature=reported_c, variance=noise_var
+                )
             )
         meter_stopped = faults is not None and faults.meter_stopped(time_s)
         if not meter_stopped:
@@ -257,7 +262,7 @@ class PlantSimulatorNode(BuildmpcNode):
         self.episode(
             "meter", meter_stopped, "fault: heat meter stopped", "fault over: heat meter back"
         )
-        jump_s = time_s - faults.reading_stamp_s(time_s)
+        jump_s = time_s - faults.reported_stamp_s(time_s)
         self.episode(
             "clock",
             jump_s > 0,

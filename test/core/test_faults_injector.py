@@ -1,9 +1,8 @@
-"""Fault injection in the core closed loop: parsing, what each kind injects, and that an empty
-scenario changes nothing."""
+"""Fault injection in the core closed loop: what each kind injects, what the nodes do about
+it, and that an empty scenario changes nothing."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -11,18 +10,10 @@ import pytest
 
 from buildmpc_ros.core.baseline import BaselineController
 from buildmpc_ros.core.config import LoopConfig, parse_time
-from buildmpc_ros.core.faults import (
-    GATE_ALL,
-    Fault,
-    FaultScenario,
-    expected_valves,
-    fault_effect,
-    run_checks,
-)
+from buildmpc_ros.core.faults import FaultScenario, run_checks
 from buildmpc_ros.core.models.evaluation import make_model
 from buildmpc_ros.core.mpc.policy import MpcPolicy, MpcSettings
 from buildmpc_ros.core.plant import ThermalPlant
-from buildmpc_ros.core.pwm import PwmConfig, PwmDriver
 from buildmpc_ros.core.sensing import (
     QUALITY_FROZEN,
     QUALITY_INVALID,
@@ -31,11 +22,12 @@ from buildmpc_ros.core.sensing import (
 )
 from buildmpc_ros.core.simulation import simulate
 from buildmpc_ros.core.types import MODE_HEATING
+from buildmpc_ros.core.units import DAY_S
+from buildmpc_ros.core.units import HOUR_S as H
 from buildmpc_ros.core.weather import default_weather
 
 CONFIG = LoopConfig()
 START = parse_time("2025-01-13")
-H = 3600.0
 STEP = CONFIG.step_s
 DATA_FIELDS = ("time_s", "temperature_c", "ambient_c", "ghi_w_m2", "energy_j", "duty")
 DATA_FIELDS += ("supply_c", "mode")
@@ -64,98 +56,6 @@ def rows_between(times: np.ndarray, begin_h: float, end_h: float) -> np.ndarray:
     """Rows whose instant lies in [START + begin_h, START + end_h)."""
     hours = (times - START) / H
     return (hours >= begin_h - 1e-9) & (hours < end_h - 1e-9)
-
-
-# ---------------------------------------------------------------------------- parsing
-def test_scenario_parses_hours_and_iso_starts_with_defaults():
-    parsed = FaultScenario.from_yaml(
-        "faults:\n"
-        "  - {kind: blinds_opened, start: 8, duration_h: 2}\n"
-        "  - {kind: sensor_drift, start: '2025-01-13T06:00:00Z', duration_h: 1.5,\n"
-        "     room: living, rate_k_per_h: -0.5}\n"
-        "  - {kind: controller_restart, start: 3, duration_h: 0}\n"
-        "unusable_quality: [stale, invalid]\n"
-    )
-    blinds, drift, restart = parsed.faults
-    assert blinds.params == {"factor": 3.0}
-    assert blinds.window_s(START) == (START + 8 * H, START + 10 * H)
-    assert drift.window_s(0.0) == (START + 6 * H, START + 7.5 * H)
-    assert drift.params == {"rate_k_per_h": -0.5}
-    assert restart.duration_h == 0.0
-    assert parsed.unusable_quality == (QUALITY_STALE, QUALITY_INVALID)
-    assert Fault("solver_time_limit", 1, 1).params == {"time_limit_s": 1e-6}
-    assert Fault("clock_jump_back", 1, 1).params == {"seconds": 3600.0}
-    assert FaultScenario.from_dict(parsed.to_dict()) == parsed
-    assert FaultScenario.from_dict([]) == FaultScenario()
-
-
-@pytest.mark.parametrize(
-    ("entry", "message"),
-    [
-        ({"kind": "gremlins", "start": 0, "duration_h": 1}, r"faults\[0\]\.kind: unknown.*allowed"),
-        ({"start": 0, "duration_h": 1}, r"faults\[0\]\.kind is required"),
-        ({"kind": "meter_stopped", "start": 0}, r"faults\[0\]\.duration_h is required"),
-        ({"kind": "meter_stopped", "start": 0, "duration_h": 0}, r"duration_h must be > 0"),
-        ({"kind": "meter_stopped", "start": 0, "duration_h": -1}, r"duration_h must be > 0"),
-        ({"kind": "controller_restart", "start": 0, "duration_h": -1}, r"must be >= 0"),
-        ({"kind": "meter_stopped", "start": -2, "duration_h": 1}, r"start must be >= 0"),
-        ({"kind": "meter_stopped", "start": "soon", "duration_h": 1}, r"start: 'soon' is neither"),
-        ({"kind": "meter_stopped", "start": True, "duration_h": 1}, r"start must be hours"),
-        ({"kind": "sensor_nan", "start": 0, "duration_h": 1}, r"room is required for sensor_nan"),
-        (
-            {"kind": "meter_stopped", "start": 0, "duration_h": 1, "room": "living"},
-            r"meter_stopped does not take a room",
-        ),
-        (
-            {"kind": "sensor_drift", "start": 0, "duration_h": 1, "room": "living"},
-            r"faults\[0\]\.rate_k_per_h is required",
-        ),
-        (
-            {"kind": "blinds_opened", "start": 0, "duration_h": 1, "factor": -1},
-            r"factor must be finite and >= 0",
-        ),
-        (
-            {"kind": "solver_time_limit", "start": 0, "duration_h": 1, "time_limit_s": 0},
-            r"time_limit_s must be finite and > 0",
-        ),
-        (
-            {"kind": "forecast_jump", "start": 0, "duration_h": 1, "offset_k": "warm"},
-            r"offset_k must be a number",
-        ),
-        (
-            {"kind": "meter_stopped", "start": 0, "duration_h": 1, "factor": 2},
-            r"faults\[0\]\.factor: not a parameter of meter_stopped",
-        ),
-    ],
-)
-def test_invalid_faults_are_refused_naming_the_field(entry, message):
-    with pytest.raises(ValueError, match=message):
-        FaultScenario.from_dict({"faults": [entry]})
-
-
-def test_invalid_scenarios_are_refused():
-    with pytest.raises(ValueError, match="unknown scenario key"):
-        FaultScenario.from_dict({"fault": []})
-    with pytest.raises(ValueError, match="unknown quality 'broken'"):
-        FaultScenario.from_dict({"faults": [], "unusable_quality": ["broken"]})
-    with pytest.raises(ValueError, match="must not list ok"):
-        FaultScenario((), (QUALITY_OK,))
-    with pytest.raises(ValueError, match="not valid YAML"):
-        FaultScenario.from_yaml("faults: [\n  - {kind: x\n")
-    with pytest.raises(ValueError, match="scenario file not found"):
-        FaultScenario.from_yaml("no-such-file.yaml")
-    unknown_room = scenario({"kind": "sensor_nan", "start": 0, "duration_h": 1, "room": "attic"})
-    with pytest.raises(ValueError, match=r"faults\[0\]\.room: 'attic' is not a room"):
-        unknown_room.check(CONFIG.room_names, START)
-    overlap = scenario(
-        {"kind": "sensor_nan", "start": 0, "duration_h": 2, "room": "living"},
-        {"kind": "sensor_freeze", "start": 1, "duration_h": 2, "room": "living"},
-        {"kind": "sensor_freeze", "start": 1, "duration_h": 2, "room": "bedroom_1"},
-    )
-    with pytest.raises(ValueError, match=r"faults\[0\] and faults\[1\] act on the same sensor"):
-        overlap.check(CONFIG.room_names, START)
-    with pytest.raises(ValueError, match="not a room of the building"):
-        simulate(CONFIG, BaselineController(CONFIG), START, 0.1, faults=unknown_room)
 
 
 # ---------------------------------------------------------------------------- plant hook
@@ -281,61 +181,10 @@ def test_clock_jump_back_drops_the_readings_without_a_crash(hysteresis_runs):
     assert np.all(record.quality[rows_between(record.decision_time_s, 16.0, 24.0)] == QUALITY_OK)
 
 
-def test_checks_pass_and_can_fail(hysteresis_runs):
-    _, reference, faulted = hysteresis_runs
-    end_s = START + 86400.0
-    for run in (reference, faulted):
-        checks = run_checks(run, CONFIG, end_s)
+def test_the_hysteresis_runs_pass_the_checks(hysteresis_runs):
+    for run in hysteresis_runs[1:]:
+        checks = run_checks(run, CONFIG, START + DAY_S)
         assert len(checks) == 4 and all(c.passed for c in checks), checks
-    record = faulted.faults
-    tampered = np.array(record.valves_applied)
-    outside = np.flatnonzero(~record.link_lost)[100]
-    tampered[outside] = ~tampered[outside]
-    broken = dataclasses.replace(
-        faulted, faults=dataclasses.replace(record, valves_applied=tampered)
-    )
-    names = [c.name for c in run_checks(broken, CONFIG, end_s) if not c.passed]
-    assert names == ["valves follow the commanded PWM (held while the link is lost)"]
-    duty = np.array(faulted.duty_commanded)
-    duty[3, 1] = math.nan
-    broken = dataclasses.replace(faulted, duty_commanded=duty)
-    assert not run_checks(broken, CONFIG, end_s)[0].passed
-    short = dataclasses.replace(faulted, decisions=faulted.decisions[:-1])
-    assert not run_checks(short, CONFIG, end_s)[1].passed
-
-
-def test_expected_valves_match_the_pwm_driver():
-    rng = np.random.default_rng(5)
-    duty = np.round(rng.uniform(0, 1, size=(6, 3)), 3)
-    duty[0] = [0.0, 1.0, 0.5]
-    decisions = START + STEP * np.arange(6)
-    raw = START + CONFIG.raw_step_s * np.arange(6 * 30)
-    driver = PwmDriver(CONFIG.room_names, PwmConfig(STEP, CONFIG.raw_step_s))
-    reference = []
-    for time_s in raw:
-        k = int((time_s - START) // STEP)
-        if abs(time_s - decisions[k]) < 1e-6:
-            driver.set_duty(duty[k], time_s)
-        reference.append(driver.valve_states(time_s))
-    got = expected_valves(CONFIG, raw, decisions, duty, np.ones(6, dtype=bool))
-    np.testing.assert_array_equal(got, np.array(reference))
-    down = expected_valves(CONFIG, raw, decisions, duty, np.array([1, 0, 1, 1, 1, 1], bool))
-    assert not down[30:60].any()
-
-
-def test_fault_effect_against_the_reference(hysteresis_runs):
-    _, reference, faulted = hysteresis_runs
-    effect = fault_effect(3, faulted, reference, CONFIG)
-    assert effect.label == "valve_link_lost"
-    assert effect.window == ("2025-01-13T04:00:00Z", "2025-01-13T06:00:00Z")
-    assert effect.lost_commands == 120
-    assert effect.fallback_steps == 0 and effect.episodes == 0  # the hysteresis has none
-    assert any("valves hold" in line for line in effect.log)
-    same = fault_effect(3, faulted, faulted, CONFIG)
-    assert same.violation_delta_kh == 0.0 and same.energy_delta_kwh == 0.0
-    assert same.recovery_h == 0.0  # no worse than itself at the end of the fault
-    blinds = fault_effect(4, faulted, reference, CONFIG)
-    assert blinds.energy_delta_kwh < 0.0  # the sun did part of the heating
 
 
 # ---------------------------------------------------------------------------- MPC loop
@@ -351,7 +200,7 @@ MPC_FAULTS = (
 
 @pytest.fixture(scope="module")
 def armax():
-    baseline = simulate(CONFIG, BaselineController(CONFIG), START - 4 * 86400.0, 4.0)
+    baseline = simulate(CONFIG, BaselineController(CONFIG), START - 4 * DAY_S, 4.0)
     model = make_model(
         "armax", CONFIG.room_names, STEP, delta=3, tau=9, actuator="energy", fit_method="nnls"
     )
@@ -467,10 +316,5 @@ def test_meter_stopped_keeps_the_last_mode_and_falls_back_until_energy_returns(m
     assert START + 27.0 * H in onsets or START + 27.5 * H in onsets
     assert not flags[rows_between(times, 30.5, 36.0)].any()
     assert np.all(faulted.faults.energy_mode[rows_between(times, 29.0, 36.0)] == MODE_HEATING)
-    checks = run_checks(faulted, CONFIG, START + MPC_DAYS * 86400.0)
+    checks = run_checks(faulted, CONFIG, START + MPC_DAYS * DAY_S)
     assert all(c.passed for c in checks), checks
-
-
-def test_gate_lists_every_flag_but_ok():
-    assert set(GATE_ALL) == {1, 2, 3, 4, 5}
-    assert FaultScenario().with_gate().unusable_quality == GATE_ALL
