@@ -410,8 +410,8 @@ class BagReader:
     @property
     def custom_data(self) -> dict[str, str]:
         """``custom_data`` of ``metadata.yaml`` (empty for a bare ``.mcap``)."""
-        data = (self.information or {}).get("custom_data") or {}
-        return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else {}
+        custom = (self.information or {}).get("custom_data") or {}
+        return {str(k): str(v) for k, v in custom.items()} if isinstance(custom, dict) else {}
 
     @property
     def ros_distro(self) -> str:

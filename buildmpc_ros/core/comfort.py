@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, MODE_NAMES
+from buildmpc_ros.core.units import DAY_S, HOUR_S
 
 Period = tuple[float, float, float]
 """``(start_hour, lower_c, upper_c)``: from ``start_hour`` (local, 0 <= h < 24) on, °C."""
@@ -107,12 +108,12 @@ def local_hour(
         raise ValueError("time_s must be finite")
     flat = time.ravel()
     if utc_offset_h is not None:
-        offset_s = np.full(flat.shape, float(utc_offset_h) * 3600.0)
+        offset_s = np.full(flat.shape, float(utc_offset_h) * HOUR_S)
     else:
         utc = pd.to_datetime(flat, unit="s", utc=True)
         local = utc.tz_convert(timezone)
         offset_s = (local.tz_localize(None) - utc.tz_localize(None)).total_seconds().to_numpy()
-    return (np.mod(flat + offset_s, 86400.0) / 3600.0).reshape(time.shape)
+    return (np.mod(flat + offset_s, DAY_S) / HOUR_S).reshape(time.shape)
 
 
 @dataclass(frozen=True)

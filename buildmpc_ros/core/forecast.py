@@ -28,8 +28,8 @@ from typing import Protocol
 import numpy as np
 
 from buildmpc_ros.core.types import Forecast
+from buildmpc_ros.core.units import DAY_S, HOUR_S
 
-DAY_S = 86400.0
 ERROR_MODELS = ("none", "gaussian", "persistence")
 
 
@@ -109,7 +109,7 @@ class WeatherForecaster:
     @property
     def lead_h(self) -> np.ndarray:
         """(N,) lead time of the middle of each step, h."""
-        return (np.arange(self.horizon_steps) + 0.5) * self.step_s / 3600.0
+        return (np.arange(self.horizon_steps) + 0.5) * self.step_s / HOUR_S
 
     def truth(self, time_s: float) -> tuple[np.ndarray, np.ndarray]:
         """The exact step means over the horizon from ``time_s``: (ambient °C, GHI W/m²)."""

@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING
+from buildmpc_ros.core.units import DAY_S, HOUR_S
 
 J_PER_KWH = 3.6e6
 
@@ -126,7 +127,7 @@ def comfort_violation_kh(
     time, temperature, lower, upper = _inputs(time_s, temperature_c, lower_c, upper_c)
     weights = sample_weights_s(time, step_s)
     violation = np.nan_to_num(violation_k(temperature, lower, upper), nan=0.0)
-    return weights @ violation / 3600.0
+    return weights @ violation / HOUR_S
 
 
 def max_violation_k(
@@ -308,7 +309,7 @@ class RunKpis:
                 self.total_share_in_bounds,
             )
         )
-        lines.append(f"duration: {self.duration_s / 86400.0:.2f} d")
+        lines.append(f"duration: {self.duration_s / DAY_S:.2f} d")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -513,17 +514,17 @@ def daily_aggregate(
     aggregated : (D,) or (D, R) array
     """
     time = _time(time_s)
-    data = np.asarray(values, dtype=float)
-    if data.shape[0] != time.shape[0] or data.ndim not in (1, 2):
+    samples = np.asarray(values, dtype=float)
+    if samples.shape[0] != time.shape[0] or samples.ndim not in (1, 2):
         raise ValueError(f"values must have shape ({time.shape[0]},) or ({time.shape[0]}, R)")
     if how not in ("mean", "sum"):
         raise ValueError(f"how must be 'mean' or 'sum', got {how!r}")
     local = pd.to_datetime(time, unit="s", utc=True).tz_convert(timezone)
     # Local midnights as UTC nanoseconds: an integer key that groups exactly.
     days_ns = local.normalize().as_unit("ns").asi8
-    frame = pd.DataFrame(data.reshape(time.shape[0], -1))
+    frame = pd.DataFrame(samples.reshape(time.shape[0], -1))
     grouped = frame.groupby(days_ns, sort=True)
     result = grouped.mean() if how == "mean" else grouped.sum()
     day_start_s = result.index.to_numpy(dtype=np.int64) / 1e9
     out = result.to_numpy()
-    return day_start_s, out[:, 0] if data.ndim == 1 else out
+    return day_start_s, out[:, 0] if samples.ndim == 1 else out

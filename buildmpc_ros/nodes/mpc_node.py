@@ -34,6 +34,7 @@ from buildmpc_ros.core.history import DatasetBuilder
 from buildmpc_ros.core.models.files import load_model
 from buildmpc_ros.core.mpc.policy import MpcPolicy, MpcSettings, forecast_at
 from buildmpc_ros.core.types import MODE_NAMES
+from buildmpc_ros.core.units import HOUR_S
 from buildmpc_ros.msg import (
     DutyCycles,
     MpcPlan,
@@ -170,7 +171,7 @@ class MpcNode(BuildmpcNode):
             message.supply_temperature_c if message.valid else math.nan,
             int(message.mode),
         )
-        self._energy = {k: v for k, v in self._energy.items() if k > stamp_s - 3600.0}
+        self._energy = {k: v for k, v in self._energy.items() if k > stamp_s - HOUR_S}
         self._energy[stamp_s] = message
         while len(self._energy) > _MAX_KEPT:  # the earliest received goes
             del self._energy[next(iter(self._energy))]
@@ -195,7 +196,7 @@ class MpcNode(BuildmpcNode):
             return
         if self.stale_or_ahead("WeatherForecast", start_s):
             return
-        self._forecasts = {k: v for k, v in self._forecasts.items() if k > start_s - 3600.0}
+        self._forecasts = {k: v for k, v in self._forecasts.items() if k > start_s - HOUR_S}
         self._forecasts[start_s] = message
         while len(self._forecasts) > _MAX_KEPT:  # the earliest received goes
             del self._forecasts[next(iter(self._forecasts))]

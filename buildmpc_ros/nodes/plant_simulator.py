@@ -40,6 +40,7 @@ from buildmpc_ros.bags import topics
 from buildmpc_ros.core.config import LoopConfig, parse_time
 from buildmpc_ros.core.faults import SENSOR_KINDS
 from buildmpc_ros.core.plant import PlantStep, ThermalPlant
+from buildmpc_ros.core.units import DAY_S
 from buildmpc_ros.core.weather import default_weather, load_pvgis_tmy
 from buildmpc_ros.msg import HeatMeter, ValveStates, WeatherObservation
 from buildmpc_ros.nodes.base import (
@@ -75,7 +76,7 @@ class PlantSimulatorNode(BuildmpcNode):
                 raise ValueError("plant.startup_wait_s must be >= 0")
             self.exit_when_finished = bool(plant.get("exit_when_finished", False))
             start_s = parse_time(plant.get("start_time", "2025-01-10T00:00:00Z"))
-            duration_s = float(plant.get("duration_days", 0.0)) * 86400.0
+            duration_s = float(plant.get("duration_days", 0.0)) * DAY_S
             if duration_s < 0:
                 raise ValueError("plant.duration_days must be >= 0")
             self.end_s = start_s + duration_s if duration_s > 0 else math.inf

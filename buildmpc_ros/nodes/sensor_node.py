@@ -21,6 +21,7 @@ from sensor_msgs.msg import Temperature
 from buildmpc_ros.bags import topics
 from buildmpc_ros.core.config import LoopConfig
 from buildmpc_ros.core.sensing import RoomStateAggregator
+from buildmpc_ros.core.units import HOUR_S
 from buildmpc_ros.msg import RoomStates
 from buildmpc_ros.nodes.base import RELIABLE_QOS, BuildmpcNode, ConfigError, run_node, stamp_to_s
 from buildmpc_ros.nodes.convert import room_states_msg
@@ -39,7 +40,7 @@ class SensorNode(BuildmpcNode):
                 min_c=float(sensor.get("min_c", -10.0)),
                 max_c=float(sensor.get("max_c", 50.0)),
                 stale_after_s=float(sensor.get("stale_after_s", 600.0)),
-                freeze_after_s=float(sensor.get("freeze_after_s", 6 * 3600.0)),
+                freeze_after_s=float(sensor.get("freeze_after_s", 6 * HOUR_S)),
             )
             self.completion_timeout_s = float(sensor.get("completion_timeout_s", 0.5))
         except ValueError as error:

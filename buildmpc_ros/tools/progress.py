@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+from buildmpc_ros.core.units import DAY_S
+
 
 class SimProgress:
     """A tqdm bar advanced with ``update(done_s, total_s)``; silent if disabled or not a TTY."""
@@ -22,8 +24,8 @@ class SimProgress:
         if self._bar is None:
             from tqdm import tqdm
 
-            self._bar = tqdm(total=round(total_s / 86400, 2), unit="day", desc=self.desc)
-        self._bar.n = round(done_s / 86400, 2)
+            self._bar = tqdm(total=round(total_s / DAY_S, 2), unit="day", desc=self.desc)
+        self._bar.n = round(done_s / DAY_S, 2)
         self._bar.refresh()
 
     def __exit__(self, *exc: object) -> None:

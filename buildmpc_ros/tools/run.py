@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from buildmpc_ros.core.units import DAY_S
 from buildmpc_ros.tools.loop import CONTROLLERS, SEASONS, LoopOptions, read_loop_config, run_loop
 
 
@@ -73,22 +74,22 @@ def handle(args: argparse.Namespace) -> int:
         _remove_bag(output)
     with SimProgress(enabled=not args.no_progress, desc=f"{args.controller}") as progress:
         result = run_loop(options, progress=progress.update)
-    data = dataset_from_bag(output)
-    kpis = run_kpis(data, config.comfort)
+    dataset = dataset_from_bag(output)
+    kpis = run_kpis(dataset, config.comfort)
     figure = plot_run(
-        data,
+        dataset,
         config.comfort,
         output.with_suffix(".png"),
         title=f"{args.controller}, {args.season}, from {args.start}, {args.days:g} days",
     )
     print(kpis.table())
-    print(f"sim time   {result.sim_s / 86400:.2f} days")
+    print(f"sim time   {result.sim_s / DAY_S:.2f} days")
     print(f"wall time  {result.wall_s:.1f} s (sim-time speed-up {result.speedup:,.0f}x)")
     print(f"lost valve commands  {result.lost_commands}")
     print(f"bag        {output}")
     print(f"figure     {figure}")
     if args.json:
-        payload = {
+        summary = {
             "kpis": kpis.to_dict(),
             "wall_s": result.wall_s,
             "sim_s": result.sim_s,
@@ -97,11 +98,11 @@ def handle(args: argparse.Namespace) -> int:
             "bag": str(output),
             "figure": str(figure),
         }
-        args.json.write_text(json.dumps(payload, indent=2))
+        args.json.write_text(json.dumps(summary, indent=2))
     return 0
 
 
-def hysteresis_limits(data, config, controller: str):
+def hysteresis_limits(dataset, config, controller: str):
     """The band a hysteresis run regulated in, per row (lower, upper), or None for the MPC."""
     import numpy as np
 
@@ -111,12 +112,12 @@ def hysteresis_limits(data, config, controller: str):
         return None
     source = "schedule" if controller == "hysteresis_schedule" else "occupant"
     baseline = BaselineController(config, setpoint_source=source)
-    upper = np.full(len(data), np.nan)
-    for index, (time_s, mode) in enumerate(zip(data.time_s, data.mode, strict=True)):
+    upper = np.full(len(dataset), np.nan)
+    for index, (time_s, mode) in enumerate(zip(dataset.time_s, dataset.mode, strict=True)):
         if mode in (1, 2):
             upper[index] = baseline.setpoint_c(float(time_s), int(mode))
     band = baseline.band_k
-    heating = data.mode == 1
+    heating = dataset.mode == 1
     lower = np.where(heating, upper - band, upper)
     upper = np.where(heating, upper, upper + band)
     return lower, upper

@@ -46,6 +46,7 @@ from buildmpc_ros.core.config import LoopConfig, format_time, parse_time
 from buildmpc_ros.core.faults import Check
 from buildmpc_ros.core.metrics import RunKpis
 from buildmpc_ros.core.types import Dataset
+from buildmpc_ros.core.units import DAY_S, MINUTE_S
 
 #: The nodes of the soak, in start order (the plant last: it starts the clock).
 NODES = (
@@ -102,7 +103,7 @@ class SoakOptions:
 
     @property
     def end_s(self) -> float:
-        return self.start_s + self.days * 86400.0
+        return self.start_s + self.days * DAY_S
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -328,8 +329,8 @@ def run_graph(options: SoakOptions, params: Path, logs: Path) -> tuple[RssTrace,
                 watch.spin(0.5)
                 if not np.isfinite(watch.time_s):
                     continue
-                day = (watch.time_s - options.start_s) / 86400.0
-                progress.update(day * 86400.0, total_s)
+                day = (watch.time_s - options.start_s) / DAY_S
+                progress.update(day * DAY_S, total_s)
                 if day >= next_day:
                     trace.sample(day, pids)
                     next_day = warmup if next_day == 0.0 else next_day + every_days
@@ -542,7 +543,7 @@ def write_report(
         f"Run: {format_time(options.start_s)} → {format_time(options.end_s)} "
         f"({options.days:g} sim days), MPC with `{options.model.as_posix()}`, seed "
         f"{options.seed}; {len(NODES)} processes, lock step on sim time. Wall time "
-        f"{result['wall_s'] / 60:.1f} min (sim-time speed-up {result['speedup']:,.0f}×).",
+        f"{result['wall_s'] / MINUTE_S:.1f} min (sim-time speed-up {result['speedup']:,.0f}×).",
         "",
         "## Checks",
         "",
@@ -640,5 +641,5 @@ def run(options: SoakOptions, log: Any = print) -> int:
     report = write_report(options, result, checks, rss_table, year, months)
     for check in checks:
         log(f"{'pass' if check.passed else 'FAIL'}  {check.name}: {check.detail}")
-    log(f"wall time {wall_s / 60:.1f} min; report {report}")
+    log(f"wall time {wall_s / MINUTE_S:.1f} min; report {report}")
     return 0 if all(check.passed for check in checks) else 1

@@ -16,6 +16,7 @@ from buildmpc_ros.core.comfort import (
     local_hour,
 )
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, MODE_OFF
+from buildmpc_ros.core.units import HOUR_S
 
 ROME = ZoneInfo("Europe/Rome")
 
@@ -65,8 +66,8 @@ def test_bounds_match_a_stdlib_reference_over_a_year_with_dst():
         [
             rng.uniform(utc(2024, 1, 1), utc(2025, 1, 1), 400),
             # Around the DST switches of 2024 (31 March and 27 October, 01:00 UTC).
-            utc(2024, 3, 31) + np.arange(0, 6 * 3600, 900.0),
-            utc(2024, 10, 27) + np.arange(0, 6 * 3600, 900.0),
+            utc(2024, 3, 31) + np.arange(0, 6 * HOUR_S, 900.0),
+            utc(2024, 10, 27) + np.arange(0, 6 * HOUR_S, 900.0),
         ]
     )
     for mode in (MODE_HEATING, MODE_COOLING):

@@ -9,9 +9,9 @@ import pytest
 
 from buildmpc_ros.core.forecast import ForecastErrorConfig, WeatherForecaster
 from buildmpc_ros.core.types import MODE_HEATING
+from buildmpc_ros.core.units import DAY_S, HOUR_S
 
-DAY = 86400.0
-OMEGA = 2.0 * math.pi / DAY
+OMEGA = 2.0 * math.pi / DAY_S
 TREND_K_PER_DAY = 0.5
 T0 = 1_704_067_200.0  # 2024-01-01 00:00 UTC
 
@@ -27,14 +27,16 @@ class AnalyticWeather:
     @staticmethod
     def _ambient_integral(t: np.ndarray) -> np.ndarray:
         tau = t - T0
-        return 10.0 * tau + TREND_K_PER_DAY * tau**2 / (2 * DAY) + 3.0 * np.sin(OMEGA * tau) / OMEGA
+        return (
+            10.0 * tau + TREND_K_PER_DAY * tau**2 / (2 * DAY_S) + 3.0 * np.sin(OMEGA * tau) / OMEGA
+        )
 
     @staticmethod
     def _ghi_integral(t: np.ndarray) -> np.ndarray:
         tau = t - T0
-        whole_days = np.floor(tau / DAY)
-        second = tau - whole_days * DAY
-        return 600.0 * (whole_days * DAY / 2 + np.clip(second - 6 * 3600, 0.0, 12 * 3600))
+        whole_days = np.floor(tau / DAY_S)
+        second = tau - whole_days * DAY_S
+        return 600.0 * (whole_days * DAY_S / 2 + np.clip(second - 6 * HOUR_S, 0.0, 12 * HOUR_S))
 
     def mean_over(self, start_s: float, step_s: float, n: int):
         edges = start_s + step_s * np.arange(n + 1)
@@ -44,14 +46,14 @@ class AnalyticWeather:
 
     def at(self, time_s):
         t = np.asarray(time_s, dtype=float)
-        second = np.mod(t, DAY)
-        ghi = np.where((second >= 6 * 3600) & (second < 18 * 3600), 600.0, 0.0)
-        return 10.0 + TREND_K_PER_DAY * (t - T0) / DAY + 3.0 * np.cos(OMEGA * t), ghi
+        second = np.mod(t, DAY_S)
+        ghi = np.where((second >= 6 * HOUR_S) & (second < 18 * HOUR_S), 600.0, 0.0)
+        return 10.0 + TREND_K_PER_DAY * (t - T0) / DAY_S + 3.0 * np.cos(OMEGA * t), ghi
 
 
 def test_stand_in_means_are_exact():
     weather = AnalyticWeather()
-    start, step = T0 + 5 * 3600.0, 1800.0
+    start, step = T0 + 5 * HOUR_S, 1800.0
     ambient, ghi = weather.mean_over(start, step, 4)
     fine = start + (np.arange(4 * 3600) + 0.5) * (step / 3600)
     amb_fine, ghi_fine = weather.at(fine)
@@ -62,8 +64,8 @@ def test_stand_in_means_are_exact():
 def test_perfect_forecast_is_the_step_means():
     weather = AnalyticWeather()
     forecaster = WeatherForecaster(weather, 14, 1800.0)
-    ambient, ghi = forecaster.forecast(T0 + 3 * 3600.0)
-    exp_ambient, exp_ghi = weather.mean_over(T0 + 3 * 3600.0, 1800.0, 14)
+    ambient, ghi = forecaster.forecast(T0 + 3 * HOUR_S)
+    exp_ambient, exp_ghi = weather.mean_over(T0 + 3 * HOUR_S, 1800.0, 14)
     np.testing.assert_array_equal(ambient, exp_ambient)
     np.testing.assert_array_equal(ghi, exp_ghi)
     assert ambient.shape == ghi.shape == (14,)
@@ -73,7 +75,7 @@ def test_gaussian_errors_are_deterministic_per_seed_and_time():
     config = ForecastErrorConfig(model="gaussian", ambient_sigma_k=0.5, ghi_sigma_fraction=0.2)
     a = WeatherForecaster(AnalyticWeather(), 14, 1800.0, config)
     b = WeatherForecaster(AnalyticWeather(), 14, 1800.0, config)
-    t = T0 + 7 * 3600.0
+    t = T0 + 7 * HOUR_S
     np.testing.assert_array_equal(a.forecast(t)[0], b.forecast(t)[0])
     np.testing.assert_array_equal(a.forecast(t)[1], a.forecast(t)[1])
     error_now = a.forecast(t)[0] - a.truth(t)[0]
@@ -119,7 +121,7 @@ def test_persistence_repeats_yesterday():
     weather = AnalyticWeather()
     config = ForecastErrorConfig(model="persistence")
     forecaster = WeatherForecaster(weather, 14, 1800.0, config)
-    t = T0 + 10 * DAY + 9 * 3600.0
+    t = T0 + 10 * DAY_S + 9 * HOUR_S
     ambient, ghi = forecaster.forecast(t)
     true_ambient, true_ghi = weather.mean_over(t, 1800.0, 14)
     # The daily cycle repeats exactly, so persistence misses only one day of the trend.
@@ -130,7 +132,7 @@ def test_persistence_repeats_yesterday():
 def test_persistence_beyond_one_day_goes_back_further():
     weather = AnalyticWeather()
     forecaster = WeatherForecaster(weather, 30, 3600.0, ForecastErrorConfig(model="persistence"))
-    t = T0 + 10 * DAY
+    t = T0 + 10 * DAY_S
     ambient, _ = forecaster.forecast(t)
     true_ambient, _ = weather.mean_over(t, 3600.0, 30)
     days_back = np.where(np.arange(30) < 24, 1, 2)
@@ -148,7 +150,7 @@ def test_with_the_project_weather_series():
     weather_module = pytest.importorskip("buildmpc_ros.core.weather")
     hours = np.arange(8760)
     series = weather_module.WeatherSeries(
-        time_s=weather_module.CANONICAL_START_S + 3600.0 * hours,
+        time_s=weather_module.CANONICAL_START_S + HOUR_S * hours,
         ambient_c=10.0 + 5.0 * np.sin(2 * math.pi * hours / 24),
         ghi_w_m2=np.maximum(0.0, 700.0 * np.sin(2 * math.pi * (hours - 6) / 24)),
         latitude_deg=45.0,
@@ -157,8 +159,8 @@ def test_with_the_project_weather_series():
         source="synthetic",
     )
     forecaster = WeatherForecaster(series, 14, 1800.0)
-    ambient, ghi = forecaster.forecast(T0 + 12 * 3600.0)
-    exp_ambient, exp_ghi = series.mean_over(T0 + 12 * 3600.0, 1800.0, 14)
+    ambient, ghi = forecaster.forecast(T0 + 12 * HOUR_S)
+    exp_ambient, exp_ghi = series.mean_over(T0 + 12 * HOUR_S, 1800.0, 14)
     np.testing.assert_allclose(ambient, exp_ambient)
     np.testing.assert_allclose(ghi, exp_ghi)
 

@@ -23,6 +23,7 @@ from buildmpc_ros.core.metrics import (
     share_in_bounds,
 )
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING
+from buildmpc_ros.core.units import DAY_S, HOUR_S
 
 
 def triangle_run():
@@ -55,7 +56,7 @@ def test_bounds_per_room_and_broadcast_agree():
 
 
 def test_constant_violation_over_a_day():
-    time = 86400.0 * 100 + 1800.0 * np.arange(48)
+    time = DAY_S * 100 + 1800.0 * np.arange(48)
     temperature = np.full((48, 1), 26.5)
     result = comfort_violation_kh(time, temperature, np.full(48, 21.0), np.full(48, 25.0))
     np.testing.assert_allclose(result, [1.5 * 24.0])
@@ -214,11 +215,11 @@ def test_daily_aggregate_uses_local_midnight():
     rome = ZoneInfo("Europe/Rome")
     # Hourly samples from 2024-01-15 00:00 local to 2024-01-16 23:00 local (CET, UTC+1).
     start = datetime(2024, 1, 15, tzinfo=rome).timestamp()
-    time = start + 3600.0 * np.arange(48)
+    time = start + HOUR_S * np.arange(48)
     values = np.concatenate([np.full(24, 2.0), np.full(24, 5.0)])
     day_start, means = daily_aggregate(time, values, "mean", "Europe/Rome")
     np.testing.assert_array_equal(means, [2.0, 5.0])
     assert day_start[0] == start == datetime(2024, 1, 14, 23, tzinfo=UTC).timestamp()
-    assert day_start[1] == start + 86400.0
+    assert day_start[1] == start + DAY_S
     _, sums = daily_aggregate(time, np.column_stack([values, 2 * values]), "sum", "Europe/Rome")
     np.testing.assert_array_equal(sums, [[48.0, 96.0], [120.0, 240.0]])

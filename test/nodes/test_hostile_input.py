@@ -22,6 +22,7 @@ from sensor_msgs.msg import Temperature
 
 from buildmpc_ros.bags import topics
 from buildmpc_ros.core.config import LoopConfig
+from buildmpc_ros.core.units import HOUR_S
 from buildmpc_ros.msg import (
     DutyCycles,
     HeatMeter,
@@ -185,7 +186,7 @@ class MpcRig:
 
 def valid_inputs(t: float) -> list[tuple[str, object]]:
     """Weather, forecast, energy and room states of control instant ``t``, as the graph sends."""
-    hours = (t - T0) / 3600.0
+    hours = (t - T0) / HOUR_S
     ambient = 3.0 + 4.0 * math.sin(2 * math.pi * hours / 24.0)
     return [
         (

@@ -16,6 +16,7 @@ from buildmpc_ros.bags import topics
 from buildmpc_ros.bags.reader import BagReader
 from buildmpc_ros.core.config import LoopConfig, parse_time
 from buildmpc_ros.core.models.files import load_model
+from buildmpc_ros.core.units import DAY_S, HOUR_S
 from buildmpc_ros.testing import processes_domain
 from buildmpc_ros.tools.soak import (
     NODES,
@@ -66,10 +67,10 @@ def _run(params: Path, logs: Path, folder: Path) -> dict:
     try:
         for name in NODES:
             graph.start(name)
-        _wait_sim(watch, graph, start_s + KILL_H * 3600.0, 120.0)
+        _wait_sim(watch, graph, start_s + KILL_H * HOUR_S, 120.0)
         killed_at_s = watch.time_s
         kill_code = graph.kill("mpc_node")
-        _wait_sim(watch, graph, start_s + RESTART_H * 3600.0, 120.0)
+        _wait_sim(watch, graph, start_s + RESTART_H * HOUR_S, 120.0)
         restarted_at_s = watch.time_s
         graph.start("mpc_node", log_name="mpc_node_restarted")
         deadline = time.monotonic() + 180.0
@@ -109,14 +110,14 @@ def test_the_valves_close_while_no_controller_answers_and_control_resumes(restar
             (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, np.array(m.open, dtype=bool))
             for _, _, m in reader.decoded([topics.VALVE_COMMAND])
         ]
-    expected = expected_counts(config, start_s, start_s + DAYS * 86400.0)
+    expected = expected_counts(config, start_s, start_s + DAYS * DAY_S)
     for topic in (topics.CLOCK, topics.HEAT_METER, topics.VALVE_COMMAND, topics.ROOM_STATES):
         assert counts[topic] == expected[topic], topic  # the rest of the graph lost nothing
     instants = sorted(duty)
     killed, restarted = restarted_run["killed_at_s"], restarted_run["restarted_at_s"]
     # instants without duty cycles from the kill on (under load the very first instant can go
     # unanswered too, while the processes still discover each other)
-    run = np.arange(start_s, start_s + DAYS * 86400.0, config.step_s)
+    run = np.arange(start_s, start_s + DAYS * DAY_S, config.step_s)
     gaps = [t for t in run if t not in duty and t >= killed - config.step_s]
     assert gaps, "no control instant went unanswered while mpc_node was down"
     assert killed - config.step_s <= min(gaps) and max(gaps) <= restarted + 1800.0 * 4

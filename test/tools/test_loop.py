@@ -10,6 +10,7 @@ from buildmpc_ros.bags.reader import BagReader
 from buildmpc_ros.core.baseline import BaselineController
 from buildmpc_ros.core.config import LoopConfig, parse_time
 from buildmpc_ros.core.simulation import simulate
+from buildmpc_ros.core.units import DAY_S
 from buildmpc_ros.tools.cli import main
 
 START = "2025-01-10"
@@ -63,7 +64,7 @@ def test_run_writes_kpis_figure_and_a_complete_bag(two_runs):
     assert (folder / "first.png").stat().st_size > 10_000
     with BagReader(first) as reader:
         counts = {info.name: info.count for info in reader.topics()}
-    steps = int(DAYS * 86400 / 60)
+    steps = int(DAYS * DAY_S / 60)
     assert counts["/plant/rooms/bedroom_1/temperature"] == steps
     assert counts["/valves/command"] == steps
     assert counts["/rooms/state"] == steps // 30

@@ -11,6 +11,7 @@ import pytest
 from buildmpc_ros.bags import topics
 from buildmpc_ros.core.config import LoopConfig, parse_time
 from buildmpc_ros.core.metrics import RunKpis
+from buildmpc_ros.core.units import DAY_S
 from buildmpc_ros.testing import processes_domain
 from buildmpc_ros.tools.cli import main
 from buildmpc_ros.tools.soak import (
@@ -28,13 +29,13 @@ def test_month_starts_are_the_calendar_boundaries():
     assert edges == [
         parse_time(day) for day in ("2025-01-20", "2025-02-01", "2025-03-01", "2025-04-01")
     ] + [parse_time("2025-04-02")]
-    assert month_starts(0.0, 86400.0) == [0.0, 86400.0]
+    assert month_starts(0.0, DAY_S) == [0.0, DAY_S]
 
 
 def test_expected_counts_per_topic():
     config = LoopConfig()
     start = parse_time("2025-01-10")
-    counts = expected_counts(config, start, start + 86400.0)
+    counts = expected_counts(config, start, start + DAY_S)
     assert counts[topics.CLOCK] == 1440
     assert counts[topics.room_temperature_topic("living")] == 1440
     assert counts[topics.DUTY_CYCLES] == 48

@@ -94,13 +94,13 @@ def run_checks(result: SimulationResult, config: LoopConfig, end_s: float) -> li
             + (f" ({down} by the valve driver: controller down)" if down else ""),
         )
     )
-    data = result.dataset
-    rows_ok = len(data) == len(instants) and np.allclose(data.time_s, instants, atol=1e-3)
+    dataset = result.dataset
+    rows_ok = len(dataset) == len(instants) and np.allclose(dataset.time_s, instants, atol=1e-3)
     checks.append(
         Check(
-            "one data row per control instant",
+            "one dataset row per control instant",
             bool(rows_ok),
-            f"{len(data)} rows for {len(instants)} instants",
+            f"{len(dataset)} rows for {len(instants)} instants",
         )
     )
     expected = expected_valves(

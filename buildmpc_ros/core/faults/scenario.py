@@ -197,7 +197,7 @@ class FaultScenario:
         object.__setattr__(self, "unusable_quality", gate)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any] | Sequence[Any]) -> FaultScenario:
+    def from_dict(cls, document: Mapping[str, Any] | Sequence[Any]) -> FaultScenario:
         """Parse ``{faults: [...], unusable_quality: [...]}`` (or just the list of faults).
 
         Raises
@@ -205,16 +205,16 @@ class FaultScenario:
         ValueError
             Naming the field (``faults[2].duration_h``) and the allowed values.
         """
-        if isinstance(data, Mapping):
-            unknown = sorted(set(data) - {"faults", "unusable_quality"})
+        if isinstance(document, Mapping):
+            unknown = sorted(set(document) - {"faults", "unusable_quality"})
             if unknown:
                 raise ValueError(
                     f"{unknown[0]}: unknown scenario key (keys: faults, unusable_quality)"
                 )
-            entries = data.get("faults", [])
-            gate = data.get("unusable_quality", []) or []
-        elif isinstance(data, Sequence) and not isinstance(data, str):
-            entries, gate = data, []
+            entries = document.get("faults", [])
+            gate = document.get("unusable_quality", []) or []
+        elif isinstance(document, Sequence) and not isinstance(document, str):
+            entries, gate = document, []
         else:
             raise ValueError("a fault scenario must be a mapping with 'faults' or a list")
         if not isinstance(entries, Sequence) or isinstance(entries, str):
