@@ -67,6 +67,9 @@ def simulate(
     """
     if not days > 0:
         raise ValueError(f"days must be > 0, got {days}")
+    # Long on purpose: one raw step of the node graph, in the order the lock step imposes, reads
+    # top to bottom here; split into helpers, that order and the state the nodes share (meter
+    # mode, supply sums, the last RoomEnergy) would be spread over several functions.
     weather = weather if weather is not None else default_weather()
     building = config.building
     rooms = config.room_names
