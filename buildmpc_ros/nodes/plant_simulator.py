@@ -40,6 +40,7 @@ from buildmpc_ros.bags import topics
 from buildmpc_ros.core.config import LoopConfig, parse_time
 from buildmpc_ros.core.faults import SENSOR_KINDS
 from buildmpc_ros.core.plant import PlantStep, ThermalPlant
+from buildmpc_ros.core.units import DAY_S
 from buildmpc_ros.core.weather import default_weather, load_pvgis_tmy
 from buildmpc_ros.msg import HeatMeter, ValveStates, WeatherObservation
 from buildmpc_ros.nodes.base import (
@@ -75,7 +76,7 @@ class PlantSimulatorNode(BuildmpcNode):
                 raise ValueError("plant.startup_wait_s must be >= 0")
             self.exit_when_finished = bool(plant.get("exit_when_finished", False))
             start_s = parse_time(plant.get("start_time", "2025-01-10T00:00:00Z"))
-            duration_s = float(plant.get("duration_days", 0.0)) * 86400.0
+            duration_s = float(plant.get("duration_days", 0.0)) * DAY_S
             if duration_s < 0:
                 raise ValueError("plant.duration_days must be >= 0")
             self.end_s = start_s + duration_s if duration_s > 0 else math.inf
@@ -250,13 +251,18 @@ class PlantSimulatorNode(BuildmpcNode):
         measured = self.plant.measure() if step is None else step.measured_temperature_c
         noise_var = self.config.building.sensor_noise_k**2
         faults = self.faults
-        stamp_s = time_s if faults is None else faults.reading_stamp_s(time_s)
+        stamp_s = time_s if faults is None else faults.reported_stamp_s(time_s)
         for room, publisher, value in zip(self.rooms, self.temperature_pubs, measured, strict=True):
-            reading = float(value) if faults is None else faults.reading(room, time_s, value)
-            if reading is None:  # silent sensor
+            if faults is None:
+                reported_c = float(value)
+            else:
+                reported_c = faults.reported_temperature_c(room, time_s, value)
+            if reported_c is None:  # silent sensor
                 continue
             publisher.publish(
-                Temperature(header=header(stamp_s, room), temperature=reading, variance=noise_var)
+                Temperature(
+                    header=header(stamp_s, room), temperature=reported_c, variance=noise_var
+                )
             )
         meter_stopped = faults is not None and faults.meter_stopped(time_s)
         if not meter_stopped:
@@ -282,7 +288,7 @@ class PlantSimulatorNode(BuildmpcNode):
         self.episode(
             "meter", meter_stopped, "fault: heat meter stopped", "fault over: heat meter back"
         )
-        jump_s = time_s - faults.reading_stamp_s(time_s)
+        jump_s = time_s - faults.reported_stamp_s(time_s)
         self.episode(
             "clock",
             jump_s > 0,
