@@ -2,7 +2,7 @@
 # parameter faults.scenario_file of plant_simulator, forecast_node and mpc_node). Each fault:
 # kind, start (hours after the run start, or an ISO 8601 date-time), duration_h, room for the
 # faults of one sensor, and the kind's parameters. Kinds and what each node does:
-# buildmpc_ros/core/faults.py.
+# buildmpc_ros/core/faults/.
 faults:
   - {kind: valve_link_lost, start: 3, duration_h: 2}
   - {kind: sensor_nan, start: 6, duration_h: 2, room: living}
