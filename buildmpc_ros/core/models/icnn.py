@@ -70,6 +70,7 @@ from buildmpc_ros.core.models.features import (
     time_of_day_features,
     window_starts,
 )
+from buildmpc_ros.core.models.icnn_plan import IcnnPlanModel
 from buildmpc_ros.core.types import Dataset, Forecast
 
 KINDS = ("picnn", "ficnn")
@@ -422,6 +423,16 @@ class IcnnModel(DynamicsModel):
             future_u = (gain[i] * duty[:, i])[None]
             columns.append(self._rollout(i, temps, past_u, future_u, other, physics)[0])
         return torch.stack(columns, dim=1)
+
+    def plan_model(self, timeline: Timeline) -> IcnnPlanModel:
+        """The prediction of one window as a function of the duty plan, for MPC solvers.
+
+        The returned object is callable like :meth:`predict_timeline_torch` (torch tensors)
+        and also evaluates the prediction and its exact Jacobian in NumPy, many times faster
+        (see :mod:`buildmpc_ros.core.models.icnn_plan`).
+        """
+        self.check_fitted()
+        return IcnnPlanModel(self, timeline)
 
     def predict_torch(
         self, history: Dataset, forecast: Forecast, duty: torch.Tensor

@@ -64,11 +64,12 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import torch
 from scipy.optimize import minimize
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from buildmpc_ros.core.mpc.problem import (
     STATUS_FAILED,
@@ -95,6 +96,21 @@ __all__ = [
 
 #: ``predict(duty (N, R) tensor) -> temperature (N, R) tensor``, °C.
 TorchPredict = Callable[[torch.Tensor], torch.Tensor]
+
+
+_THREADPOOLS: ThreadpoolController | None = None
+
+
+def _one_blas_thread() -> Any:
+    """A context limiting BLAS to one thread.
+
+    The controller (a scan of the loaded libraries, ~4 ms) is made once per process, not per
+    solve: at tens of milliseconds per solve the scan would be a sizeable share.
+    """
+    global _THREADPOOLS
+    if _THREADPOOLS is None:
+        _THREADPOOLS = ThreadpoolController()
+    return _THREADPOOLS.limit(limits=1, user_api="blas")
 
 
 class _TimeLimitError(Exception):
@@ -189,6 +205,42 @@ def _evaluate(predict: TorchPredict, duty: np.ndarray, dtype: torch.dtype) -> np
             f"temperatures, got {value.shape}"
         )
     return value
+
+
+def _checked(value: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    value = np.asarray(value, dtype=float)
+    if value.shape != tuple(shape):
+        raise ValueError(
+            f"predict must map a {tuple(shape)} duty plan to {tuple(shape)} temperatures, "
+            f"got {value.shape}"
+        )
+    return value
+
+
+class _TorchPlanModel:
+    """A torch prediction function seen through the NumPy interface of a plan model."""
+
+    def __init__(self, predict: TorchPredict, dtype: torch.dtype, solver: ConvexMpcSolver):
+        self.predict = predict
+        self.dtype = dtype
+        self.solver = solver
+
+    def value(self, duty: np.ndarray) -> np.ndarray:
+        return _evaluate(self.predict, duty, self.dtype)
+
+    def value_and_jacobian(self, duty: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.solver.jacobian is None:
+            self.solver.jacobian = fastest_jacobian_method(self.predict, duty, self.dtype)
+        return evaluate_with_jacobian(self.predict, duty, self.dtype, self.solver.jacobian)
+
+
+def _plan_model(predict: Any, dtype: torch.dtype, solver: ConvexMpcSolver) -> Any:
+    """``predict`` itself when it evaluates in NumPy (an ICNN plan model), else an adapter."""
+    if callable(getattr(predict, "value_and_jacobian", None)) and callable(
+        getattr(predict, "value", None)
+    ):
+        return predict
+    return _TorchPlanModel(predict, dtype, solver)
 
 
 class ConvexMpcSolver:
@@ -294,7 +346,7 @@ class ConvexMpcSolver:
         """
         # SLSQP's dense linear algebra on a few dozen variables is an order of magnitude
         # slower when BLAS spreads it over threads; one thread is the fast setting here.
-        with threadpool_limits(limits=1, user_api="blas"):
+        with _one_blas_thread():
             return self._solve(predict, problem, warm_start, initial_duty)
 
     def _solve(
@@ -306,6 +358,7 @@ class ConvexMpcSolver:
     ) -> MpcSolution:
         n, r = self.horizon, self.rooms
         nr = n * r
+        plan_model = _plan_model(predict, self.dtype, self)
         if (problem.horizon, problem.rooms) != (n, r):
             raise ValueError(
                 f"problem is for (N, R) = ({problem.horizon}, {problem.rooms}), "
@@ -355,7 +408,7 @@ class ConvexMpcSolver:
             if key not in values:
                 check_time()
                 values.clear()
-                values[key] = _evaluate(predict, x[:nr].reshape(n, r), self.dtype).ravel()
+                values[key] = _checked(plan_model.value(x[:nr].reshape(n, r)), (n, r)).ravel()
             return values[key]
 
         def model(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -363,9 +416,7 @@ class ConvexMpcSolver:
             if key not in jacobians:
                 check_time()
                 plan = x[:nr].reshape(n, r)
-                if self.jacobian is None:
-                    self.jacobian = fastest_jacobian_method(predict, plan, self.dtype)
-                y, jac = evaluate_with_jacobian(predict, plan, self.dtype, self.jacobian)
+                y, jac = plan_model.value_and_jacobian(plan)
                 if not (np.all(np.isfinite(y)) and np.all(np.isfinite(jac))):
                     raise FloatingPointError("model returned non-finite values")
                 jacobians.clear()
@@ -443,11 +494,13 @@ class ConvexMpcSolver:
             status = STATUS_FAILED
             texts.append(str(error))
         elapsed = time.perf_counter() - start
-        return self._finish(predict, problem, weights, best_u, status, texts, iterations, elapsed)
+        return self._finish(
+            plan_model, problem, weights, best_u, status, texts, iterations, elapsed
+        )
 
     def _finish(
         self,
-        predict: TorchPredict,
+        plan_model: Any,
         problem: MpcProblem,
         weights: MpcWeights,
         duty: np.ndarray,
@@ -456,7 +509,7 @@ class ConvexMpcSolver:
         iterations: int,
         elapsed: float,
     ) -> MpcSolution:
-        temperature = _evaluate(predict, duty, self.dtype)
+        temperature = _checked(plan_model.value(duty), duty.shape)
         if not np.all(np.isfinite(temperature)):
             status = STATUS_FAILED
         slack, objective = evaluate_plan(duty, temperature, problem, weights)
@@ -550,7 +603,7 @@ def solve_with_cobyla(
     bounds = [(0.0, float(problem.duty_max[i % r])) for i in range(nr)] + [(0.0, None)] * nr
     status = STATUS_OPTIMAL
     try:
-        with threadpool_limits(limits=1, user_api="blas"):
+        with _one_blas_thread():
             result = minimize(
                 lambda x: float(np.dot(rw, x[:nr] ** 2) / lam + np.sum(x[nr:])),
                 np.concatenate([u0.ravel(), slack0.ravel()]),
