@@ -244,3 +244,60 @@ def test_invalid_hyperparameters():
         IcnnModel(["a"], STEP_S, activation="tanh")
     with pytest.raises(ValueError, match="hidden"):
         IcnnModel(["a"], STEP_S, hidden=())
+
+
+# -- NumPy plan model (what the MPC solver evaluates) -----------------------------------------
+@pytest.mark.parametrize("mode", [MODE_HEATING, MODE_COOLING])
+def test_plan_model_equals_the_torch_prediction_and_its_jacobian(data, fitted, mode):
+    from buildmpc_ros.core.mpc.convex import evaluate_with_jacobian
+
+    model, _ = fitted
+    t0, n = (300, 8) if mode == MODE_HEATING else (700, 8)
+    timeline = model.timeline(data.select(slice(t0 - 1, t0 + 1)), forecast_from(data, t0, n, mode))
+    plan = model.plan_model(timeline)
+    rng = np.random.default_rng(3)
+    for duty in (np.zeros((n, 2)), np.ones((n, 2)), rng.uniform(0, 1, (n, 2))):
+        y, jac = plan.value_and_jacobian(duty)
+        y_torch, jac_torch = evaluate_with_jacobian(
+            lambda u: model.predict_timeline_torch(timeline, u), duty
+        )
+        np.testing.assert_allclose(y, y_torch, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(jac, jac_torch, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(plan.value(duty), y, rtol=0, atol=1e-12)
+        with torch.no_grad():
+            np.testing.assert_allclose(
+                plan(torch.tensor(duty)).numpy(),
+                model.predict_timeline_torch(timeline, duty).numpy(),
+                rtol=0,
+                atol=1e-12,
+            )
+        # Rooms are predicted independently and causally: block-diagonal, lower-triangular.
+        assert np.all(jac[:, 0, :, 1] == 0) and np.all(jac[:, 1, :, 0] == 0)
+        assert np.all(np.triu(jac[:, 0, :, 0], 1) == 0)
+        assert np.any(jac[:, 0, :, 0] != 0)
+
+
+def test_plan_model_of_a_relu_network_equals_the_torch_prediction(data):
+    model = small("ficnn", activation="relu", epochs=3)
+    model.fit(data.select(slice(0, 300)))
+    t0, n = 200, 6
+    timeline = model.timeline(data.select(slice(t0 - 1, t0 + 1)), forecast_from(data, t0, n, 1))
+    duty = np.random.default_rng(4).uniform(0, 1, (n, 2))
+    y, jac = model.plan_model(timeline).value_and_jacobian(duty)
+    tensor = torch.tensor(duty)
+    expected = torch.autograd.functional.jacobian(
+        lambda u: model.predict_timeline_torch(timeline, u), tensor
+    )
+    with torch.no_grad():
+        np.testing.assert_allclose(y, model.predict_timeline_torch(timeline, tensor), atol=1e-11)
+    np.testing.assert_allclose(jac, expected.numpy(), rtol=0, atol=1e-12)
+
+
+def test_plan_model_rejects_a_wrong_plan(data, fitted):
+    model, _ = fitted
+    timeline = model.timeline(data.select(slice(99, 101)), forecast_from(data, 100, 4, 1))
+    plan = model.plan_model(timeline)
+    with pytest.raises(ValueError, match="duty must have shape"):
+        plan.value(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="not fitted|fitted"):
+        small("picnn").plan_model(timeline)
