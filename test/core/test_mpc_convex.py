@@ -438,3 +438,142 @@ def test_non_finite_model_fails() -> None:
 def test_solver_rejects_wrong_problem_shape() -> None:
     with pytest.raises(ValueError, match="problem"):
         ConvexMpcSolver(3, 2, MpcWeights()).solve(lambda u: u, MpcProblem.constant(3, 1, 0, 1))
+
+
+# -- trained ICNN models: the NumPy plan model against torch autograd and COBYLA --------------
+ICNN_STEP_S = 1800.0
+
+
+def _two_room_history(rows: int = 700, seed: int = 0):
+    """Two neighbouring rooms with first-order physics under random heating."""
+    from buildmpc_ros.core.types import Dataset
+
+    rng = np.random.default_rng(seed)
+    t = 1.6e9 + ICNN_STEP_S * np.arange(rows)
+    hour = np.mod(t, 86400.0) / 3600.0
+    ambient = 5 + 5 * np.sin(2 * np.pi * (hour - 9) / 24) + rng.normal(0, 1, rows)
+    ghi = np.clip(600 * np.sin(np.pi * (hour - 6) / 12), 0, None)
+    duty = rng.uniform(0, 1, (rows, 2)) * (rng.uniform(size=(rows, 2)) < 0.6)
+    energy = duty * np.array([1500.0, 1000.0]) * ICNN_STEP_S
+    temp = np.zeros((rows, 2))
+    temp[0] = 21.0
+    for k in range(rows - 1):
+        temp[k + 1] = (
+            temp[k]
+            + 0.06 * (ambient[k + 1] - temp[k])
+            + 0.03 * (temp[k, ::-1] - temp[k])
+            + 0.3 * ghi[k + 1] / 1000
+            + 1.2 * energy[k] / 3.6e6
+            + rng.normal(0, 0.005, 2)
+        )
+    return Dataset(
+        room_names=["a", "b"],
+        step_s=ICNN_STEP_S,
+        time_s=t,
+        temperature_c=temp,
+        ambient_c=ambient,
+        ghi_w_m2=ghi,
+        energy_j=energy,
+        duty=duty,
+        supply_c=np.full(rows, 35.0),
+        mode=np.full(rows, MODE_HEATING),
+        neighbours={"a": ["b"], "b": ["a"]},
+    )
+
+
+@pytest.fixture(scope="module")
+def icnn_history():
+    return _two_room_history()
+
+
+@pytest.fixture(scope="module", params=["picnn", "ficnn"])
+def trained_icnn(request, icnn_history):
+    from buildmpc_ros.core.models.icnn import IcnnModel
+
+    model = IcnnModel(
+        ["a", "b"],
+        ICNN_STEP_S,
+        kind=request.param,
+        hidden=(10, 10),
+        epochs=25,
+        patience=10,
+        batch_size=128,
+        seed=4,
+    )
+    model.fit(icnn_history)
+    return model
+
+
+def _icnn_instant(model, data, row: int, n: int):
+    """Plan model, torch function and a comfort problem whose lower bound binds at ``row``."""
+    from buildmpc_ros.core.types import Forecast
+
+    forecast = Forecast(
+        time_s=data.time_s[row : row + n],
+        step_s=data.step_s,
+        ambient_c=data.ambient_c[row + 1 : row + n + 1],
+        ghi_w_m2=data.ghi_w_m2[row + 1 : row + n + 1],
+        supply_c=35.0,
+        mode=MODE_HEATING,
+    )
+    timeline = model.timeline(data.select(slice(row - model.lags + 1, row + 1)), forecast)
+    plan = model.plan_model(timeline)
+    free = plan.value(np.zeros((n, 2)))
+    # Above the free response (heating needed), below the response at full duty except in
+    # the first step (a slack that no plan avoids, so the optimum costs something at R = 0).
+    full = plan.value(np.ones((n, 2)))
+    lower = free + 0.6 * (full - free)
+    lower[0] = full[0] + 0.3
+    problem = MpcProblem(lower, lower + 2.5)
+    return plan, (lambda duty: model.predict_timeline_torch(timeline, duty)), problem
+
+
+@pytest.mark.parametrize("input_weight", [0.0, 1.0])
+def test_trained_icnn_plan_model_matches_autograd_and_cobyla(
+    trained_icnn, icnn_history, input_weight, capsys
+) -> None:
+    n = 6
+    weights = MpcWeights(input_weight, 100.0)
+    for row in (420,) if input_weight == 0 else (150, 420):
+        plan, torch_predict, problem = _icnn_instant(trained_icnn, icnn_history, row, n)
+        start = time.perf_counter()
+        new = ConvexMpcSolver(n, 2, weights).solve(plan, problem)
+        new_s = time.perf_counter() - start
+        start = time.perf_counter()
+        old = ConvexMpcSolver(n, 2, weights).solve(torch_predict, problem)
+        old_s = time.perf_counter() - start
+        cobyla = solve_with_cobyla(plan, problem, weights, tol=1e-8)
+        assert new.status == old.status == "optimal", (new.status_text, old.status_text)
+        assert new.objective > 0 and new.duty.max() > 0.1  # the lower bound binds
+        assert _close(new.objective, old.objective, 1e-6), (new.objective, old.objective)
+        assert new.objective <= cobyla.objective * (1 + 1e-6) + 1e-9
+        assert _close(new.objective, cobyla.objective, 1e-4), (new.objective, cobyla.objective)
+        # The reported plan is priced on the torch prediction and meets the true bounds.
+        with torch.no_grad():
+            y = torch_predict(torch.tensor(new.duty)).numpy()
+        np.testing.assert_allclose(new.temperature_c, y, rtol=0, atol=1e-10)
+        assert np.all(y + new.slack_k >= problem.lower_c - 1e-9)
+        assert np.all(y - new.slack_k <= problem.upper_c + 1e-9)
+        with capsys.disabled():
+            print(
+                f"\n[{trained_icnn.kind} R={input_weight:g} row {row}] plan model "
+                f"{new_s * 1e3:.0f} ms, torch autograd {old_s * 1e3:.0f} ms, "
+                f"objective {new.objective:.6g} (COBYLA {cobyla.objective:.6g})"
+            )
+
+
+def test_trained_icnn_ccp_cost_never_rises_and_stays_feasible(trained_icnn, icnn_history):
+    n = 6
+    plan, _, problem = _icnn_instant(trained_icnn, icnn_history, 300, n)
+    weights = MpcWeights(1.0, 100.0)
+    start = np.full((n, 2), 0.05)  # far from the optimum: several linearisations
+    objectives = []
+    for limit in range(1, 6):
+        solver = ConvexMpcSolver(n, 2, weights, max_ccp_iter=limit)
+        solution = solver.solve(plan, problem, initial_duty=start)
+        assert solution.status in ("optimal", "inaccurate")
+        y = plan.value(solution.duty)
+        assert np.all(y + solution.slack_k >= problem.lower_c - 1e-9)
+        objectives.append(solution.objective)
+    assert all(b <= a + 1e-12 for a, b in zip(objectives, objectives[1:], strict=False))
+    assert objectives[-1] < objectives[0]

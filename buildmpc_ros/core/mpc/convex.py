@@ -2,9 +2,20 @@
 
 The model
 ---------
-An ICNN model hands the controller ``predict(duty) -> temperature``, a differentiable torch
-function from the (N, R) duty plan to the (N, R) temperatures at the end of each step (history
-and forecast are closed over by the caller). The network is convex and non-decreasing in its
+An ICNN model hands the controller a function of the (N, R) duty plan giving the (N, R)
+temperatures at the end of each step (history and forecast are closed over), in one of two
+forms:
+
+- a *plan model* (:class:`~buildmpc_ros.core.models.icnn_plan.IcnnPlanModel`, from
+  :meth:`IcnnModel.plan_model`): an object with ``value(duty) -> (N, R)`` and
+  ``value_and_jacobian(duty) -> ((N, R), (N, R, N, R))`` on NumPy arrays, evaluated in NumPy
+  from the network's weights (about a millisecond for a value and its exact Jacobian at
+  3 rooms x 12 steps, against 50-150 ms with torch autograd, whose per-operation overhead
+  dominates at this size);
+- any differentiable torch function ``predict(duty) -> temperature``; values and exact
+  Jacobians then come from torch autograd (:func:`evaluate_with_jacobian`).
+
+The network is convex and non-decreasing in its
 *signed* actuator input: in heating mode it is fed ``+duty``, so the temperature is convex and
 non-decreasing in the duty; in cooling mode it is fed ``-duty``, so the temperature is convex
 (a convex function of an affine map) and non-increasing in the duty. **In both modes every
@@ -28,7 +39,7 @@ What the solver does (the same in both modes)
 A convex-concave procedure. Starting from a plan ``u_0`` (the previous solution shifted one
 step, or half the maximum duty), iteration t
 
-1. evaluates ``y(u_t)`` and its exact Jacobian ``J_t`` with torch autograd;
+1. evaluates ``y(u_t)`` and its exact Jacobian ``J_t`` (plan model or torch autograd);
 2. replaces the lower bound by its linearisation ``y(u_t) + J_t (u - u_t) + eps >= lower_c``.
    For a convex ``y`` the tangent under-estimates ``y`` everywhere, so every plan that
    satisfies the linearised bound satisfies the true one: the subproblem is a convex *inner*
@@ -48,11 +59,16 @@ MPC problem; when the lower bounds are inactive at it, it is the global optimum.
 Practicalities: the cost is divided by ``lambda`` (as in ``qp.py``); SLSQP runs at
 ``ftol = 1e-12``, which resolves duties to ~1e-5 where the cost is flat; the model is
 differentiated only at the points SLSQP accepts (trial points of its line search need values
-only), with the faster of two autograd strategies (batched ``jacrev`` or one backward pass per
-output, timed on the first solve); dense linear algebra runs on one BLAS thread, an order of
-magnitude faster than several at this size. Should a model not be convex after all, the
-reported plan is still feasible (the slack is recomputed from the true prediction) but the
-cost may be above the optimum.
+only), for a torch function with the faster of two autograd strategies (batched ``jacrev`` or
+one backward pass per output, timed on the first solve); dense linear algebra runs on one BLAS
+thread, an order of magnitude faster than several at this size.
+
+With a plan model a step takes a few tens of milliseconds (3 rooms x 12 steps), split between
+SLSQP's own iterations and the model evaluations; a second-order method would save SLSQP
+iterations but not model evaluations, which the few iterations here do not justify.
+
+Should a model not be convex after all, the reported plan is still feasible (the slack is
+recomputed from the true prediction) but the cost may be above the optimum.
 
 :func:`solve_with_cobyla` solves the same problem with SciPy's derivative-free COBYLA on the
 true constraints, as the paper did; it is kept for benchmarks and comparison. SciPy >= 1.16
@@ -220,21 +236,25 @@ def _checked(value: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
 class _TorchPlanModel:
     """A torch prediction function seen through the NumPy interface of a plan model."""
 
-    def __init__(self, predict: TorchPredict, dtype: torch.dtype, solver: ConvexMpcSolver):
+    def __init__(
+        self, predict: TorchPredict, dtype: torch.dtype, solver: ConvexMpcSolver | None
+    ) -> None:
         self.predict = predict
         self.dtype = dtype
-        self.solver = solver
+        self.solver = solver  # keeps the Jacobian method chosen on the first solve
 
     def value(self, duty: np.ndarray) -> np.ndarray:
         return _evaluate(self.predict, duty, self.dtype)
 
     def value_and_jacobian(self, duty: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.solver is None:
+            return evaluate_with_jacobian(self.predict, duty, self.dtype)
         if self.solver.jacobian is None:
             self.solver.jacobian = fastest_jacobian_method(self.predict, duty, self.dtype)
         return evaluate_with_jacobian(self.predict, duty, self.dtype, self.solver.jacobian)
 
 
-def _plan_model(predict: Any, dtype: torch.dtype, solver: ConvexMpcSolver) -> Any:
+def _plan_model(predict: Any, dtype: torch.dtype, solver: ConvexMpcSolver | None) -> Any:
     """``predict`` itself when it evaluates in NumPy (an ICNN plan model), else an adapter."""
     if callable(getattr(predict, "value_and_jacobian", None)) and callable(
         getattr(predict, "value", None)
@@ -326,8 +346,10 @@ class ConvexMpcSolver:
 
         Parameters
         ----------
-        predict : callable
-            ``predict(duty (N, R) tensor) -> (N, R) tensor`` °C, convex in the duty.
+        predict : plan model or callable
+            An object with ``value`` and ``value_and_jacobian`` on NumPy arrays (see the
+            module doc), or ``predict(duty (N, R) tensor) -> (N, R) tensor`` °C; convex in
+            the duty.
         problem : MpcProblem
             Bounds (N, R) °C, ``duty_max`` (R,), optional weights.
         warm_start : bool
@@ -547,8 +569,8 @@ def solve_with_cobyla(
 
     Parameters
     ----------
-    predict : callable
-        ``predict(duty (N, R) tensor) -> (N, R) tensor`` °C.
+    predict : plan model or callable
+        As for :meth:`ConvexMpcSolver.solve` (only values are used).
     problem : MpcProblem
     weights : MpcWeights
         Default weights (a problem's own weights take precedence).
@@ -585,7 +607,8 @@ def solve_with_cobyla(
             raise ValueError(f"initial_duty must have shape ({n}, {r}), got {u0.shape}")
     u0 = clip_duty(u0, problem)
     start = time.perf_counter()
-    y0 = _evaluate(predict, u0, dtype)
+    plan_model = _plan_model(predict, dtype, None)
+    y0 = _checked(plan_model.value(u0), (n, r))
     slack0, _ = evaluate_plan(u0, y0, problem, weights)
     cache: dict[bytes, np.ndarray] = {}
 
@@ -593,7 +616,7 @@ def solve_with_cobyla(
         key = x[:nr].tobytes()
         if key not in cache:
             cache.clear()
-            cache[key] = _evaluate(predict, x[:nr].reshape(n, r), dtype).ravel()
+            cache[key] = _checked(plan_model.value(x[:nr].reshape(n, r)), (n, r)).ravel()
         return cache[key]
 
     def constraints(x: np.ndarray) -> np.ndarray:
@@ -619,7 +642,7 @@ def solve_with_cobyla(
             status = STATUS_INACCURATE
     except FloatingPointError as error:  # pragma: no cover - depends on the model
         duty, text, iterations, status = u0, str(error), 0, STATUS_FAILED
-    temperature = _evaluate(predict, duty, dtype)
+    temperature = _checked(plan_model.value(duty), (n, r))
     if not np.all(np.isfinite(temperature)):
         status = STATUS_FAILED
     slack, objective = evaluate_plan(duty, temperature, problem, weights)
