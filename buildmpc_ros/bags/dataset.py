@@ -215,6 +215,173 @@ def _by_room(
     return out
 
 
+def _bag_folders(
+    folder_or_folders: str | os.PathLike[str] | Iterable[str | os.PathLike[str]],
+) -> list[Path]:
+    if isinstance(folder_or_folders, (str, os.PathLike)):
+        folders = [Path(folder_or_folders)]
+    else:
+        folders = [Path(f) for f in folder_or_folders]
+    if not folders:
+        raise ValueError("no bag given")
+    return folders
+
+
+def _read_bags(
+    folders: Sequence[Path], with_buildings: bool
+) -> tuple[_Streams, list[tuple[Path, dict[str, Any]]]]:
+    """Read the messages of the bags in time order, and the building each bag describes.
+
+    Returns
+    -------
+    streams : _Streams
+        The messages of all bags, the earliest bag first.
+    buildings : list of (path, site)
+        The bags' ``buildmpc`` records, checked by :func:`_site`; empty unless
+        ``with_buildings``.
+    """
+    streams = _Streams()
+    buildings: list[tuple[Path, dict[str, Any]]] = []
+    readers = []
+    try:
+        for folder in folders:
+            readers.append(BagReader(folder))
+        readers.sort(key=lambda r: (r.start_ns is None, r.start_ns or 0))
+        for bag in readers:
+            _read_streams(bag, streams)
+            if with_buildings:
+                found = _building_from_record(bag)
+                if found is not None:
+                    buildings.append((bag.path, _site(found, str(bag.path))))
+    finally:
+        for bag in readers:
+            bag.close()
+    return streams, buildings
+
+
+def _chosen_site(
+    building: Mapping[str, Any] | None,
+    buildings: Sequence[tuple[Path, dict[str, Any]]],
+    folders: Sequence[Path],
+) -> dict[str, Any]:
+    """The site of the data set: the ``building`` argument, else the one all bags agree on."""
+    if building is not None:
+        return _site(building, "the building argument")
+    if not buildings:
+        raise ValueError(
+            f"no building description: the bag(s) {[str(f) for f in folders]} have no MCAP "
+            f"metadata record {BUILDING_RECORD!r} with key {BUILDING_KEY!r}; pass building="
+        )
+    site = buildings[0][1]
+    for path, other in buildings[1:]:
+        if other != site:
+            raise ValueError(f"bags describe different buildings: {buildings[0][0]} and {path}")
+    return site
+
+
+def _room_names(streams: _Streams, folders: Sequence[Path]) -> list[str]:
+    """The rooms of the first ``/rooms/state`` message; later ones may list fewer, not others."""
+    if not streams.state_ns:
+        raise ValueError(f"no {ROOM_STATES} message in {[str(f) for f in folders]}")
+    room_names = list(streams.state_rooms[0])
+    for rooms in streams.state_rooms:
+        extra = sorted(set(rooms) - set(room_names))
+        if extra:
+            raise ValueError(f"the room set changes within the data: {extra} not in {room_names}")
+    return room_names
+
+
+def _control_step_s(streams: _Streams, step_s: float | None) -> float:
+    """The control step Δt, s: ``step_s`` if given, else the one ``period_s`` of the states."""
+    if step_s is None:
+        periods = np.asarray([p for p in streams.state_period_s if p > 0])
+        if periods.size == 0:
+            raise ValueError(f"{ROOM_STATES} messages give no period_s; pass step_s")
+        step_s = float(np.median(periods))
+        if not np.allclose(periods, step_s, rtol=1e-6):
+            raise ValueError(
+                f"{ROOM_STATES} period_s varies ({periods.min()} .. {periods.max()} s); "
+                "bags of different control steps cannot be combined"
+            )
+    if not (isinstance(step_s, (int, float)) and math.isfinite(step_s) and step_s > 0):
+        raise ValueError(f"step_s must be a positive number of seconds, got {step_s!r}")
+    return float(step_s)
+
+
+def _state_rows(streams: _Streams, tolerance_ns: int) -> np.ndarray:
+    """Indices of the ``/rooms/state`` messages that are rows: sorted by stamp, and for an
+    instant repeated within the tolerance the first message."""
+    state_ns = np.asarray(streams.state_ns, dtype=np.int64)
+    order = np.argsort(state_ns, kind="stable")
+    keep = np.ones(order.size, dtype=bool)
+    keep[1:] = np.diff(state_ns[order]) > tolerance_ns
+    return order[keep]
+
+
+def _weather_columns(
+    streams: _Streams, t_ns: np.ndarray, step_ns: int, tolerance_ns: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Ambient temperature, °C, and GHI, W/m², of each row (see the module docstring).
+
+    Returns
+    -------
+    ambient_c, ghi_w_m2 : ndarray, shape (K,)
+        The mean observation of the step ending at the row, else the forecast for that step.
+    """
+    weather_ns = np.asarray(streams.weather_ns, dtype=np.int64)
+    ambient = _window_means(weather_ns, np.asarray(streams.weather_ambient), t_ns, step_ns)
+    ghi = _window_means(weather_ns, np.asarray(streams.weather_ghi), t_ns, step_ns)
+    if streams.forecast_start_ns:
+        starts = np.asarray(streams.forecast_start_ns, dtype=np.int64)
+        latest = _last_per_key(starts, np.asarray(streams.forecast_issue_ns, dtype=np.int64))
+        hit = _match(starts[latest], t_ns - step_ns, tolerance_ns)
+        found = hit >= 0
+        chosen = latest[np.where(found, hit, 0)]
+        forecast_ambient = np.where(found, np.asarray(streams.forecast_ambient)[chosen], np.nan)
+        forecast_ghi = np.where(found, np.asarray(streams.forecast_ghi)[chosen], np.nan)
+        ambient = np.where(np.isnan(ambient), forecast_ambient, ambient)
+        ghi = np.where(np.isnan(ghi), forecast_ghi, ghi)
+    return ambient, ghi
+
+
+def _energy_columns(
+    streams: _Streams, t_ns: np.ndarray, room_names: list[str], tolerance_ns: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The ``/rooms/energy`` message of the step starting at each row, as columns.
+
+    Returns
+    -------
+    energy_j, duty : ndarray, shape (K, R)
+        NaN where no message or an invalid one covers the step.
+    supply_c : ndarray, shape (K,)
+        NaN likewise.
+    mode : ndarray of int, shape (K,)
+        ``MODE_OFF`` where no message covers the step.
+    """
+    count = t_ns.size
+    energy = np.full((count, len(room_names)), np.nan)
+    duty = np.full((count, len(room_names)), np.nan)
+    supply = np.full(count, np.nan)
+    mode = np.full(count, MODE_OFF, dtype=np.int64)
+    if not streams.energy_start_ns:
+        return energy, duty, supply, mode
+    starts = np.asarray(streams.energy_start_ns, dtype=np.int64)
+    # A repeated period keeps its last message (a corrected estimate replaces the first).
+    latest = _last_per_key(starts, np.arange(starts.size))
+    hit = _match(starts[latest], t_ns, tolerance_ns)
+    found = np.flatnonzero(hit >= 0)
+    chosen = latest[hit[found]]
+    rooms = [streams.energy_rooms[i] for i in chosen]
+    energy_all = _by_room(rooms, [streams.energy_j[i] for i in chosen], room_names, ROOM_ENERGY)
+    duty_all = _by_room(rooms, [streams.energy_duty[i] for i in chosen], room_names, ROOM_ENERGY)
+    valid = np.asarray(streams.energy_valid, dtype=bool)[chosen]
+    energy[found] = np.where(valid[:, None], energy_all, np.nan)
+    duty[found] = np.where(valid[:, None], duty_all, np.nan)
+    supply[found] = np.where(valid, np.asarray(streams.energy_supply)[chosen], np.nan)
+    mode[found] = np.asarray(streams.energy_mode, dtype=np.int64)[chosen]
+    return energy, duty, supply, mode
+
+
 def dataset_from_bag(
     folder_or_folders: str | os.PathLike[str] | Iterable[str | os.PathLike[str]],
     *,
@@ -250,138 +417,29 @@ def dataset_from_bag(
         If the building description is missing or malformed, the room set changes, the step
         is inconsistent, or the bags hold no control step.
     """
-    if isinstance(folder_or_folders, (str, os.PathLike)):
-        folders = [Path(folder_or_folders)]
-    else:
-        folders = [Path(f) for f in folder_or_folders]
-    if not folders:
-        raise ValueError("no bag given")
+    folders = _bag_folders(folder_or_folders)
     if not match_tolerance_s >= 0:
         raise ValueError(f"match_tolerance_s must be >= 0, got {match_tolerance_s}")
-
-    streams = _Streams()
-    buildings: list[tuple[Path, dict[str, Any]]] = []
-    readers = []
-    try:
-        for folder in folders:
-            readers.append(BagReader(folder))
-        readers.sort(key=lambda r: (r.start_ns is None, r.start_ns or 0))
-        for bag in readers:
-            _read_streams(bag, streams)
-            if building is None:
-                found = _building_from_record(bag)
-                if found is not None:
-                    buildings.append((bag.path, _site(found, str(bag.path))))
-    finally:
-        for bag in readers:
-            bag.close()
-
-    if building is not None:
-        site = _site(building, "the building argument")
-    elif not buildings:
-        raise ValueError(
-            f"no building description: the bag(s) {[str(f) for f in folders]} have no MCAP "
-            f"metadata record {BUILDING_RECORD!r} with key {BUILDING_KEY!r}; pass building="
-        )
-    else:
-        site = buildings[0][1]
-        for path, other in buildings[1:]:
-            if other != site:
-                raise ValueError(f"bags describe different buildings: {buildings[0][0]} and {path}")
-
-    if not streams.state_ns:
-        raise ValueError(f"no {ROOM_STATES} message in {[str(f) for f in folders]}")
-    room_names = list(streams.state_rooms[0])
-    for rooms in streams.state_rooms:
-        extra = sorted(set(rooms) - set(room_names))
-        if extra:
-            raise ValueError(f"the room set changes within the data: {extra} not in {room_names}")
-
-    if step_s is None:
-        periods = np.asarray([p for p in streams.state_period_s if p > 0])
-        if periods.size == 0:
-            raise ValueError(f"{ROOM_STATES} messages give no period_s; pass step_s")
-        step_s = float(np.median(periods))
-        if not np.allclose(periods, step_s, rtol=1e-6):
-            raise ValueError(
-                f"{ROOM_STATES} period_s varies ({periods.min()} .. {periods.max()} s); "
-                "bags of different control steps cannot be combined"
-            )
-    if not (isinstance(step_s, (int, float)) and math.isfinite(step_s) and step_s > 0):
-        raise ValueError(f"step_s must be a positive number of seconds, got {step_s!r}")
+    streams, buildings = _read_bags(folders, with_buildings=building is None)
+    site = _chosen_site(building, buildings, folders)
+    room_names = _room_names(streams, folders)
+    step_s = _control_step_s(streams, step_s)
     step_ns = round(step_s * _NS)
     tolerance_ns = round(match_tolerance_s * _NS)
 
-    # Rows: the /rooms/state instants, sorted; for a repeated instant the first message wins.
-    state_ns = np.asarray(streams.state_ns, dtype=np.int64)
-    order = np.argsort(state_ns, kind="stable")
-    keep = np.ones(order.size, dtype=bool)
-    keep[1:] = np.diff(state_ns[order]) > tolerance_ns
-    rows = order[keep]
-    t_ns = state_ns[rows]
+    rows = _state_rows(streams, tolerance_ns)
+    t_ns = np.asarray(streams.state_ns, dtype=np.int64)[rows]
     temperature = _by_room(
         [streams.state_rooms[i] for i in rows],
         [streams.state_temperature[i] for i in rows],
         room_names,
         ROOM_STATES,
     )
-
-    ambient = _window_means(
-        np.asarray(streams.weather_ns, dtype=np.int64),
-        np.asarray(streams.weather_ambient, dtype=float),
-        t_ns,
-        step_ns,
-    )
-    ghi = _window_means(
-        np.asarray(streams.weather_ns, dtype=np.int64),
-        np.asarray(streams.weather_ghi, dtype=float),
-        t_ns,
-        step_ns,
-    )
-    if streams.forecast_start_ns:
-        starts = np.asarray(streams.forecast_start_ns, dtype=np.int64)
-        latest = _last_per_key(starts, np.asarray(streams.forecast_issue_ns, dtype=np.int64))
-        hit = _match(starts[latest], t_ns - step_ns, tolerance_ns)
-        found = hit >= 0
-        chosen = latest[np.where(found, hit, 0)]
-        forecast_ambient = np.where(found, np.asarray(streams.forecast_ambient)[chosen], np.nan)
-        forecast_ghi = np.where(found, np.asarray(streams.forecast_ghi)[chosen], np.nan)
-        ambient = np.where(np.isnan(ambient), forecast_ambient, ambient)
-        ghi = np.where(np.isnan(ghi), forecast_ghi, ghi)
-
-    count = t_ns.size
-    energy = np.full((count, len(room_names)), np.nan)
-    duty = np.full((count, len(room_names)), np.nan)
-    supply = np.full(count, np.nan)
-    mode = np.full(count, MODE_OFF, dtype=np.int64)
-    if streams.energy_start_ns:
-        starts = np.asarray(streams.energy_start_ns, dtype=np.int64)
-        # A repeated period keeps its last message (a corrected estimate replaces the first).
-        latest = _last_per_key(starts, np.arange(starts.size))
-        hit = _match(starts[latest], t_ns, tolerance_ns)
-        found = np.flatnonzero(hit >= 0)
-        chosen = latest[hit[found]]
-        energy_all = _by_room(
-            [streams.energy_rooms[i] for i in chosen],
-            [streams.energy_j[i] for i in chosen],
-            room_names,
-            ROOM_ENERGY,
-        )
-        duty_all = _by_room(
-            [streams.energy_rooms[i] for i in chosen],
-            [streams.energy_duty[i] for i in chosen],
-            room_names,
-            ROOM_ENERGY,
-        )
-        valid = np.asarray(streams.energy_valid, dtype=bool)[chosen]
-        energy[found] = np.where(valid[:, None], energy_all, np.nan)
-        duty[found] = np.where(valid[:, None], duty_all, np.nan)
-        supply[found] = np.where(valid, np.asarray(streams.energy_supply)[chosen], np.nan)
-        mode[found] = np.asarray(streams.energy_mode, dtype=np.int64)[chosen]
-
+    ambient, ghi = _weather_columns(streams, t_ns, step_ns, tolerance_ns)
+    energy, duty, supply, mode = _energy_columns(streams, t_ns, room_names, tolerance_ns)
     return Dataset(
         room_names=room_names,
-        step_s=float(step_s),
+        step_s=step_s,
         time_s=t_ns / _NS,
         temperature_c=temperature,
         ambient_c=ambient,
@@ -390,10 +448,7 @@ def dataset_from_bag(
         duty=duty,
         supply_c=supply,
         mode=mode,
-        neighbours=site["neighbours"],
-        latitude_deg=site["latitude_deg"],
-        longitude_deg=site["longitude_deg"],
-        altitude_m=site["altitude_m"],
+        **site,
     )
 
 
@@ -503,8 +558,5 @@ def load_dataset_csv(path: str | os.PathLike[str]) -> Dataset:
         temperature_c=values[:, 5 : 5 + rooms],
         energy_j=values[:, 5 + rooms : 5 + 2 * rooms],
         duty=values[:, 5 + 2 * rooms : 5 + 3 * rooms],
-        neighbours=site["neighbours"],
-        latitude_deg=site["latitude_deg"],
-        longitude_deg=site["longitude_deg"],
-        altitude_m=site["altitude_m"],
+        **site,
     )
