@@ -15,7 +15,7 @@ from __future__ import annotations
 import heapq
 import os
 import struct
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path, PurePath
 from types import TracebackType
@@ -33,6 +33,7 @@ from rosbags.serde import SerdeError
 from buildmpc_ros.bags.metadata import (
     METADATA_FILE,
     BagError,
+    TopicMetadata,
     parse_qos,
     read_metadata_yaml,
     topics_from_metadata,
@@ -44,6 +45,18 @@ __all__ = ["BagError", "BagReader", "TopicInfo"]
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_SIZE = 1 + 8 + 8 + 8 + 4  # opcode, record length, summary start, summary offset, crc
 _FOOTER_OPCODE = 0x02
+
+
+def channel_type_name(
+    channel: Channel, schema: Schema | None, declared: Mapping[str, TopicMetadata]
+) -> str:
+    """The message type of an MCAP channel: its schema's name, else the type ``metadata.yaml``
+    declares for its topic (``declared``, by topic name), else ""."""
+    if schema is not None and schema.name:
+        return normalize_type_name(schema.name)
+    if channel.topic in declared:
+        return declared[channel.topic].type
+    return ""
 
 
 @dataclass(frozen=True)
@@ -338,13 +351,9 @@ class BagReader:
         found: dict[str, TopicInfo] = {}
         for file in self._files:
             for channel_id, channel in file.channels.items():
-                schema = file.schemas.get(channel.schema_id)
-                if schema is not None and schema.name:
-                    type_name = normalize_type_name(schema.name)
-                elif channel.topic in declared:
-                    type_name = declared[channel.topic].type
-                else:
-                    type_name = ""
+                type_name = channel_type_name(
+                    channel, file.schemas.get(channel.schema_id), declared
+                )
                 meta = declared.get(channel.topic)
                 qos = (
                     meta.offered_qos

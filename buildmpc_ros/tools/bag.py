@@ -85,7 +85,7 @@ def _dataset(args: argparse.Namespace) -> int:
 
 
 def _repair(args: argparse.Namespace) -> int:
-    from buildmpc_ros.bags.tools import repair
+    from buildmpc_ros.bags.repair import repair
 
     print(repair(args.bag))
     return 0

@@ -20,7 +20,8 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from buildmpc_ros.bags.metadata import BagError
 from buildmpc_ros.bags.reader import BagReader
-from buildmpc_ros.bags.tools import export_csv, info, repair
+from buildmpc_ros.bags.repair import repair
+from buildmpc_ros.bags.tools import export_csv, info
 from buildmpc_ros.bags.writer import BagWriter
 
 REPO = Path(__file__).resolve().parents[2]

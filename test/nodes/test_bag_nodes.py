@@ -16,7 +16,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from buildmpc_ros.bags import topics
 from buildmpc_ros.bags.reader import BagReader
-from buildmpc_ros.bags.tools import repair
+from buildmpc_ros.bags.repair import repair
 from buildmpc_ros.msg import HeatMeter
 from buildmpc_ros.nodes.bag_player import BagPlayerNode
 from buildmpc_ros.nodes.base import s_to_stamp
