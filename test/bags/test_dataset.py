@@ -7,14 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from bag_messages import T, header, serialize, stamp
 
 from buildmpc_ros.bags.dataset import dataset_from_bag, load_dataset_csv, save_dataset_csv
 from buildmpc_ros.bags.metadata import BagError
 from buildmpc_ros.bags.writer import BagWriter
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, MODE_OFF
 
-REPO = Path(__file__).resolve().parents[2]
 ROOMS = ["bedroom_1", "living"]
 STEP = 1800
 T0 = 1_700_000_000
@@ -28,29 +27,8 @@ BUILDING = {
 }
 
 
-def reference_typestore():
-    store = get_typestore(Stores.ROS2_KILTED)
-    types = {}
-    for path in sorted((REPO / "msg").glob("*.msg")):
-        types.update(get_types_from_msg(path.read_text(), f"buildmpc_ros/msg/{path.stem}"))
-    store.register(types)
-    return store
-
-
-STORE = reference_typestore()
-T = STORE.types
-
-
 def t(k: int) -> int:
     return T0 + STEP * k
-
-
-def stamp(sec: int, nanosec: int = 0):
-    return T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
-
-
-def header(sec: int, nanosec: int = 0):
-    return T["std_msgs/msg/Header"](stamp=stamp(sec, nanosec), frame_id="")
 
 
 def ambient_at(s: int) -> float:
@@ -65,95 +43,96 @@ def temperature(k: int, i: int) -> float:
     return 20.0 + 0.1 * k + i
 
 
-def synthetic_messages() -> list[tuple[int, str, str, bytes]]:
-    """(log time ns, topic, type, cdr) of a small run with known values and holes."""
+Entry = tuple[int, str, str, bytes]
+
+
+def entry(log_s: int, topic: str, msg, offset_ns: int = 0) -> Entry:
+    """(log time ns, topic, type, cdr) of one message logged ``offset_ns`` after ``log_s``."""
+    return (log_s * 10**9 + offset_ns, topic, msg.__msgtype__, serialize(msg))
+
+
+def state_messages() -> list[Entry]:
+    """Room states at t_k, except k = 3 (a gap); at k = 5 bedroom_1 is absent."""
     out = []
-
-    def add(log_s: int, topic: str, msg, offset_ns: int = 0) -> None:
-        out.append(
-            (
-                log_s * 10**9 + offset_ns,
-                topic,
-                msg.__msgtype__,
-                STORE.serialize_cdr(msg, msg.__msgtype__),
-            )
-        )
-
-    # Room states at t_k, except k = 3 (a gap); at k = 5 bedroom_1 is absent.
     for k in range(K):
         if k == 3:
             continue
         rooms = ["living"] if k == 5 else ROOMS
         values = [temperature(k, ROOMS.index(r)) for r in rooms]
-        add(
-            t(k),
-            "/rooms/state",
-            T["buildmpc_ros/msg/RoomStates"](
-                header=header(t(k)),
-                room_names=rooms,
-                temperature_c=np.asarray(values),
-                last_temperature_c=np.asarray(values),
-                quality=np.zeros(len(rooms), dtype=np.uint8),
-                sample_count=np.full(len(rooms), 30, dtype=np.uint32),
-                period_s=float(STEP),
-            ),
-            offset_ns=2,
+        msg = T["buildmpc_ros/msg/RoomStates"](
+            header=header(t(k)),
+            room_names=rooms,
+            temperature_c=np.asarray(values),
+            last_temperature_c=np.asarray(values),
+            quality=np.zeros(len(rooms), dtype=np.uint8),
+            sample_count=np.full(len(rooms), 30, dtype=np.uint32),
+            period_s=float(STEP),
         )
-    # Weather every minute, except in (t_5, t_7].
+        out.append(entry(t(k), "/rooms/state", msg, offset_ns=2))
+    return out
+
+
+def weather_messages() -> list[Entry]:
+    """Weather every minute, except in (t_5, t_7]."""
+    out = []
     for s in range(t(0) - STEP + 60, t(K - 1) + 1, 60):
         if t(5) < s <= t(7):
             continue
-        add(
-            s,
-            "/plant/weather",
-            T["buildmpc_ros/msg/WeatherObservation"](
-                header=header(s),
-                ambient_temperature_c=ambient_at(s),
-                global_horizontal_irradiance_w_m2=ghi_at(s),
-            ),
+        msg = T["buildmpc_ros/msg/WeatherObservation"](
+            header=header(s),
+            ambient_temperature_c=ambient_at(s),
+            global_horizontal_irradiance_w_m2=ghi_at(s),
         )
-    # Forecasts issued at t_k, first period [t_k, t_k + Δt); none at t_6; t_5 reissued.
+        out.append(entry(s, "/plant/weather", msg))
+    return out
+
+
+def forecast_messages() -> list[Entry]:
+    """Forecasts issued at t_k, first period [t_k, t_k + Δt); none at t_6; t_5 reissued."""
+    out = []
     for k, issue_offset, first in [(k, 0, 100.0 + k) for k in range(K) if k != 6] + [(5, 5, -9.0)]:
-        add(
-            t(k) + issue_offset,
-            "/weather/forecast",
-            T["buildmpc_ros/msg/WeatherForecast"](
-                header=header(t(k) + issue_offset),
-                start=stamp(t(k)),
-                step_s=float(STEP),
-                ambient_temperature_c=np.array([first, 50.0]),
-                global_horizontal_irradiance_w_m2=np.array([first + 100.0, 60.0]),
-                source="file",
-                error_model="none",
-            ),
-            offset_ns=3,
+        msg = T["buildmpc_ros/msg/WeatherForecast"](
+            header=header(t(k) + issue_offset),
+            start=stamp(t(k)),
+            step_s=float(STEP),
+            ambient_temperature_c=np.array([first, 50.0]),
+            global_horizontal_irradiance_w_m2=np.array([first + 100.0, 60.0]),
+            source="file",
+            error_model="none",
         )
-    # Energy over [t_k, t_k + Δt), published at its end; none for k = 2, invalid at k = 4,
-    # rooms listed in reverse order, and the start of k = 1 off by 2 ms.
+        out.append(entry(t(k) + issue_offset, "/weather/forecast", msg, offset_ns=3))
+    return out
+
+
+def energy_messages() -> list[Entry]:
+    """Energy over [t_k, t_k + Δt), published at its end; none for k = 2, invalid at k = 4,
+    rooms listed in reverse order, and the start of k = 1 off by 2 ms."""
+    out = []
     for k in range(K):
         if k == 2:
             continue
         off_ns = 2_000_000 if k == 1 else 0
-        add(
-            t(k + 1),
-            "/rooms/energy",
-            T["buildmpc_ros/msg/RoomEnergy"](
-                header=header(t(k + 1)),
-                period_start=stamp(t(k), off_ns),
-                period_s=float(STEP),
-                room_names=ROOMS[::-1],
-                energy_j=np.array([-500.0 * k, 1000.0 * k]),
-                mean_power_w=np.array([-500.0 * k, 1000.0 * k]) / STEP,
-                valve_duty=np.array([0.05 * k, 0.1 * k]),
-                supply_temperature_c=30.0 + k,
-                mode=MODE_COOLING if k == 4 else MODE_HEATING,
-                metered_energy_j=500.0 * k,
-                unallocated_energy_j=0.0,
-                valid=k != 4,
-            ),
-            offset_ns=4,
+        msg = T["buildmpc_ros/msg/RoomEnergy"](
+            header=header(t(k + 1)),
+            period_start=stamp(t(k), off_ns),
+            period_s=float(STEP),
+            room_names=ROOMS[::-1],
+            energy_j=np.array([-500.0 * k, 1000.0 * k]),
+            mean_power_w=np.array([-500.0 * k, 1000.0 * k]) / STEP,
+            valve_duty=np.array([0.05 * k, 0.1 * k]),
+            supply_temperature_c=30.0 + k,
+            mode=MODE_COOLING if k == 4 else MODE_HEATING,
+            metered_energy_j=500.0 * k,
+            unallocated_energy_j=0.0,
+            valid=k != 4,
         )
-    return sorted(out)
+        out.append(entry(t(k + 1), "/rooms/energy", msg, offset_ns=4))
+    return out
+
+
+def synthetic_messages() -> list[Entry]:
+    """(log time ns, topic, type, cdr) of a small run with known values and holes."""
+    return sorted(state_messages() + weather_messages() + forecast_messages() + energy_messages())
 
 
 def write(folder: Path, messages, building: dict | None = BUILDING) -> Path:

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from bag_messages import STORE, T
 from mcap.writer import Writer as McapWriter
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as RosbagsWriter
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from buildmpc_ros.bags.metadata import (
     BagError,
@@ -23,21 +23,7 @@ from buildmpc_ros.bags.reader import BagReader
 from buildmpc_ros.bags.schema import message_definition
 from buildmpc_ros.bags.writer import BagWriter
 
-REPO = Path(__file__).resolve().parents[2]
 ROOMS = ["bedroom_1", "living"]
-
-
-def reference_typestore():
-    store = get_typestore(Stores.ROS2_KILTED)
-    types = {}
-    for path in sorted((REPO / "msg").glob("*.msg")):
-        types.update(get_types_from_msg(path.read_text(), f"buildmpc_ros/msg/{path.stem}"))
-    store.register(types)
-    return store
-
-
-STORE = reference_typestore()
-T = STORE.types
 
 
 def room_states(stamp_s: int, temperatures: list[float]) -> bytes:

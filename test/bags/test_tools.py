@@ -10,13 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from bag_messages import T, header, serialize, stamp
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import breakup_chunk
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader as RosbagsReader
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys import Stores, get_typestore
 
 from buildmpc_ros.bags.metadata import BagError
 from buildmpc_ros.bags.reader import BagReader
@@ -24,33 +25,7 @@ from buildmpc_ros.bags.repair import repair
 from buildmpc_ros.bags.tools import export_csv, info
 from buildmpc_ros.bags.writer import BagWriter
 
-REPO = Path(__file__).resolve().parents[2]
 ROOMS = ["bedroom_1", "living"]
-
-
-def reference_typestore():
-    store = get_typestore(Stores.ROS2_KILTED)
-    types = {}
-    for path in sorted((REPO / "msg").glob("*.msg")):
-        types.update(get_types_from_msg(path.read_text(), f"buildmpc_ros/msg/{path.stem}"))
-    store.register(types)
-    return store
-
-
-STORE = reference_typestore()
-T = STORE.types
-
-
-def time(sec: int, nanosec: int = 0):
-    return T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
-
-
-def header(sec: int, nanosec: int = 0):
-    return T["std_msgs/msg/Header"](stamp=time(sec, nanosec), frame_id="")
-
-
-def serialize(msg) -> bytes:
-    return STORE.serialize_cdr(msg, msg.__msgtype__)
 
 
 def test_info_lists_counts_and_types(tmp_path: Path) -> None:
@@ -59,7 +34,7 @@ def test_info_lists_counts_and_types(tmp_path: Path) -> None:
         bag.add_topic("/clock", "rosgraph_msgs/msg/Clock")
         bag.add_topic("/rooms/state", "buildmpc_ros/msg/RoomStates")
         for k in range(7):
-            bag.write("/clock", serialize(T["rosgraph_msgs/msg/Clock"](clock=time(k))), k * 10**9)
+            bag.write("/clock", serialize(T["rosgraph_msgs/msg/Clock"](clock=stamp(k))), k * 10**9)
     text = info(folder)
     assert "run_0.mcap" in text
     assert "Messages:          7" in text
@@ -79,13 +54,80 @@ def read_csv(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(handle))
 
 
-def test_export_columns_and_values(tmp_path: Path) -> None:
-    folder = tmp_path / "run"
-    rng = np.random.default_rng(11)
-    horizon = 3
-    plan_temps = rng.normal(21, 1, horizon * len(ROOMS))
-    states = rng.normal(21, 1, (2, len(ROOMS)))
-    forecast_ambient = rng.normal(5, 2, 4)
+def room_states_msg(stamp_s: int, temperature_c: np.ndarray):
+    return T["buildmpc_ros/msg/RoomStates"](
+        header=header(stamp_s, 5),
+        room_names=ROOMS,
+        temperature_c=temperature_c,
+        last_temperature_c=temperature_c + 0.1,
+        quality=np.array([0, 4], dtype=np.uint8),
+        sample_count=np.array([30, 0], dtype=np.uint32),
+        period_s=1800.0,
+    )
+
+
+def plan_msg(stamp_s: int, predicted_temperature_c: np.ndarray, horizon: int):
+    size = horizon * len(ROOMS)
+    return T["buildmpc_ros/msg/MpcPlan"](
+        header=header(stamp_s),
+        room_names=ROOMS,
+        horizon=horizon,
+        step_s=1800.0,
+        predicted_temperature_c=predicted_temperature_c,
+        planned_duty=np.zeros(size),
+        lower_bound_c=np.full(size, 20.0),
+        upper_bound_c=np.full(size, 24.0),
+        slack_k=np.zeros(size),
+        objective=1.5,
+        model_family="armax",
+        solver="osqp",
+        status=0,
+        status_text="solved",
+        iterations=12,
+        solve_time_s=0.01,
+        fallback=True,
+        fallback_reason="",
+    )
+
+
+def forecast_msg(stamp_s: int, ambient_temperature_c: np.ndarray):
+    return T["buildmpc_ros/msg/WeatherForecast"](
+        header=header(stamp_s),
+        start=stamp(stamp_s),
+        step_s=1800.0,
+        ambient_temperature_c=ambient_temperature_c,
+        global_horizontal_irradiance_w_m2=np.zeros(ambient_temperature_c.size),
+        source="file",
+        error_model="none",
+    )
+
+
+def energy_msg(stamp_s: int):
+    """The energy of the step before ``stamp_s``, its start 0.25 s late."""
+    return T["buildmpc_ros/msg/RoomEnergy"](
+        header=header(stamp_s),
+        period_start=stamp(stamp_s - 1800, 250_000_000),
+        period_s=1800.0,
+        room_names=ROOMS,
+        energy_j=np.array([1.0e6, -2.0e5]),
+        mean_power_w=np.array([555.5, -111.1]),
+        valve_duty=np.array([0.5, 0.25]),
+        supply_temperature_c=35.0,
+        mode=1,
+        metered_energy_j=8.0e5,
+        unallocated_energy_j=0.0,
+        valid=True,
+    )
+
+
+def write_export_bag(
+    folder: Path,
+    states: np.ndarray,
+    plan_temps: np.ndarray,
+    horizon: int,
+    forecast_ambient: np.ndarray,
+) -> None:
+    """Two room states, a plan, a forecast, a clock and an energy message, at known times."""
     with BagWriter(folder) as bag:
         bag.add_topic("/rooms/state", "buildmpc_ros/msg/RoomStates")
         bag.add_topic("/mpc/plan", "buildmpc_ros/msg/MpcPlan")
@@ -93,63 +135,26 @@ def test_export_columns_and_values(tmp_path: Path) -> None:
         bag.add_topic("/clock", "rosgraph_msgs/msg/Clock")
         bag.add_topic("/rooms/energy", "buildmpc_ros/msg/RoomEnergy")
         for k in range(2):
-            msg = T["buildmpc_ros/msg/RoomStates"](
-                header=header(1_700_000_000 + 1800 * k, 5),
-                room_names=ROOMS,
-                temperature_c=states[k],
-                last_temperature_c=states[k] + 0.1,
-                quality=np.array([0, 4], dtype=np.uint8),
-                sample_count=np.array([30, 0], dtype=np.uint32),
-                period_s=1800.0,
+            stamp_s = 1_700_000_000 + 1800 * k
+            bag.write(
+                "/rooms/state", serialize(room_states_msg(stamp_s, states[k])), stamp_s * 10**9 + 99
             )
-            bag.write("/rooms/state", serialize(msg), (1_700_000_000 + 1800 * k) * 10**9 + 99)
-        plan = T["buildmpc_ros/msg/MpcPlan"](
-            header=header(1_700_000_000),
-            room_names=ROOMS,
-            horizon=horizon,
-            step_s=1800.0,
-            predicted_temperature_c=plan_temps,
-            planned_duty=np.zeros(horizon * len(ROOMS)),
-            lower_bound_c=np.full(horizon * len(ROOMS), 20.0),
-            upper_bound_c=np.full(horizon * len(ROOMS), 24.0),
-            slack_k=np.zeros(horizon * len(ROOMS)),
-            objective=1.5,
-            model_family="armax",
-            solver="osqp",
-            status=0,
-            status_text="solved",
-            iterations=12,
-            solve_time_s=0.01,
-            fallback=True,
-            fallback_reason="",
-        )
+        plan = plan_msg(1_700_000_000, plan_temps, horizon)
         bag.write("/mpc/plan", serialize(plan), 1_700_000_000 * 10**9)
-        forecast = T["buildmpc_ros/msg/WeatherForecast"](
-            header=header(1_700_000_000),
-            start=time(1_700_000_000),
-            step_s=1800.0,
-            ambient_temperature_c=forecast_ambient,
-            global_horizontal_irradiance_w_m2=np.zeros(4),
-            source="file",
-            error_model="none",
-        )
+        forecast = forecast_msg(1_700_000_000, forecast_ambient)
         bag.write("/weather/forecast", serialize(forecast), 1_700_000_000 * 10**9)
-        bag.write("/clock", serialize(T["rosgraph_msgs/msg/Clock"](clock=time(3, 5))), 3)
-        energy = T["buildmpc_ros/msg/RoomEnergy"](
-            header=header(1_700_001_800),
-            period_start=time(1_700_000_000, 250_000_000),
-            period_s=1800.0,
-            room_names=ROOMS,
-            energy_j=np.array([1.0e6, -2.0e5]),
-            mean_power_w=np.array([555.5, -111.1]),
-            valve_duty=np.array([0.5, 0.25]),
-            supply_temperature_c=35.0,
-            mode=1,
-            metered_energy_j=8.0e5,
-            unallocated_energy_j=0.0,
-            valid=True,
-        )
-        bag.write("/rooms/energy", serialize(energy), 1_700_001_800 * 10**9)
+        bag.write("/clock", serialize(T["rosgraph_msgs/msg/Clock"](clock=stamp(3, 5))), 3)
+        bag.write("/rooms/energy", serialize(energy_msg(1_700_001_800)), 1_700_001_800 * 10**9)
+
+
+def test_export_columns_and_values(tmp_path: Path) -> None:
+    folder = tmp_path / "run"
+    rng = np.random.default_rng(11)
+    horizon = 3
+    plan_temps = rng.normal(21, 1, horizon * len(ROOMS))
+    states = rng.normal(21, 1, (2, len(ROOMS)))
+    forecast_ambient = rng.normal(5, 2, 4)
+    write_export_bag(folder, states, plan_temps, horizon, forecast_ambient)
 
     out = tmp_path / "csv"
     paths = export_csv(folder, out)
@@ -224,7 +229,7 @@ def long_bag(folder: Path, messages: int = 400) -> None:
         bag.add_topic("/clock", "rosgraph_msgs/msg/Clock")
         bag.add_topic("/plant/weather", "buildmpc_ros/msg/WeatherObservation")
         for k in range(messages):
-            bag.write("/clock", serialize(T["rosgraph_msgs/msg/Clock"](clock=time(60 * k))), k)
+            bag.write("/clock", serialize(T["rosgraph_msgs/msg/Clock"](clock=stamp(60 * k))), k)
             obs = T["buildmpc_ros/msg/WeatherObservation"](
                 header=header(60 * k),
                 ambient_temperature_c=float(k),

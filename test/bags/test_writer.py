@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from bag_messages import REPO, STORE
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import QosDurability, QosHistory, QosReliability
 from rosbags.rosbag2 import Reader as RosbagsReader
@@ -33,25 +34,13 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)
     from mcap_ros2.reader import read_ros2_messages
 
-REPO = Path(__file__).resolve().parents[2]
 ROOMS = ["bedroom_1", "bedroom_2", "living"]
-
-
-def reference_typestore():
-    """rosbags' own Kilted types plus the project's types parsed from the repository's .msg."""
-    store = get_typestore(Stores.ROS2_KILTED)
-    types = {}
-    for path in sorted((REPO / "msg").glob("*.msg")):
-        types.update(get_types_from_msg(path.read_text(), f"buildmpc_ros/msg/{path.stem}"))
-    store.register(types)
-    return store
-
-
-STORE = reference_typestore()
 
 
 def make_messages(rng: np.random.Generator, stamp_s: int) -> dict[str, object]:
     """One message per topic of the graph, every field set to a known, non-default value."""
+    # Long on purpose: one literal per topic, so that every field of every message type the
+    # graph records is visibly set here; split up, a field left at its default would not show.
     T = STORE.types
     time = T["builtin_interfaces/msg/Time"]
     header = T["std_msgs/msg/Header"](stamp=time(sec=stamp_s, nanosec=123), frame_id="unit_a")
