@@ -8,10 +8,10 @@ import math
 
 import numpy as np
 import pytest
+from study_datasets import constant_dataset
 
 from buildmpc_ros.bags.dataset import load_dataset_csv, save_dataset_csv
 from buildmpc_ros.core.models.evaluation import make_model, open_loop_mse
-from buildmpc_ros.core.types import Dataset
 from buildmpc_ros.tools.cli import main
 from buildmpc_ros.tools.study import armax_variants, paper_models
 
@@ -121,22 +121,6 @@ def test_report_states_command_data_and_claims(runs):
     assert len(payload["summary"]) == len(set(FAMILIES + VARIANTS)) * len(SIZES)
 
 
-def _synthetic(time_s: np.ndarray) -> Dataset:
-    k = time_s.size
-    return Dataset(
-        room_names=["a"],
-        step_s=1800.0,
-        time_s=time_s,
-        temperature_c=np.full((k, 1), 21.0),
-        ambient_c=np.zeros(k),
-        ghi_w_m2=np.zeros(k),
-        energy_j=np.zeros((k, 1)),
-        duty=np.zeros((k, 1)),
-        supply_c=np.full(k, 30.0),
-        mode=np.ones(k, dtype=int),
-    )
-
-
 @pytest.mark.parametrize(
     ("options", "message"),
     [
@@ -148,7 +132,7 @@ def _synthetic(time_s: np.ndarray) -> Dataset:
 )
 def test_bad_study_options_are_one_line_errors(tmp_path, capsys, options, message):
     data = tmp_path / "data.csv"
-    save_dataset_csv(_synthetic(1.7e9 + 1800.0 * np.arange(3 * 336)), data)
+    save_dataset_csv(constant_dataset(1.7e9 + 1800.0 * np.arange(3 * 336)), data)
     argv = ["study", "--output", str(tmp_path / "o"), *options]
     if "--data" not in options:
         argv += ["--data", str(data)]

@@ -3,31 +3,15 @@
 from __future__ import annotations
 
 import numpy as np
+from study_datasets import constant_dataset
 
-from buildmpc_ros.core.types import Dataset
 from buildmpc_ros.tools.study.data import MIN_WEEK_FRACTION, training_weeks, week_index
 from buildmpc_ros.tools.study.tasks import task_seed
 
 
-def _synthetic(time_s: np.ndarray) -> Dataset:
-    k = time_s.size
-    return Dataset(
-        room_names=["a"],
-        step_s=1800.0,
-        time_s=time_s,
-        temperature_c=np.full((k, 1), 21.0),
-        ambient_c=np.zeros(k),
-        ghi_w_m2=np.zeros(k),
-        energy_j=np.zeros((k, 1)),
-        duty=np.zeros((k, 1)),
-        supply_c=np.full(k, 30.0),
-        mode=np.ones(k, dtype=int),
-    )
-
-
 def test_week_index_counts_from_the_first_row_and_drops_a_short_last_week():
     time_s = 1.7e9 + 1800.0 * np.arange(2 * 336 + 48)  # two weeks and one day
-    week = week_index(_synthetic(time_s))
+    week = week_index(constant_dataset(time_s))
     np.testing.assert_array_equal(week[:336], 0)
     np.testing.assert_array_equal(week[336:672], 1)
     np.testing.assert_array_equal(week[672:], -1)
@@ -46,6 +30,6 @@ def test_training_weeks_are_deterministic_distinct_and_seeded():
 def test_a_week_needs_the_minimum_fraction_of_its_rows():
     rows = int(336 * MIN_WEEK_FRACTION)
     time_s = 1.7e9 + 1800.0 * np.arange(336 + rows)
-    assert np.all(week_index(_synthetic(time_s))[336:] == 1)
-    week = week_index(_synthetic(time_s[:-1]))
+    assert np.all(week_index(constant_dataset(time_s))[336:] == 1)
+    week = week_index(constant_dataset(time_s[:-1]))
     assert np.all(week[336:] == -1)
