@@ -106,6 +106,7 @@ def test_scaling_loop_and_bag_sections_report_positive_figures(quick_run):
     runs = report["sections"]["loop"]["runs"]
     assert {(r["name"], r["via"]) for r in runs} == {
         ("hysteresis", "ROS graph"),
+        ("hysteresis", "ROS graph, SingleThreadedExecutor"),
         ("hysteresis", "core simulate"),
         ("MPC-ARMAX", "ROS graph"),
         ("MPC-ARMAX", "core simulate"),
