@@ -65,6 +65,7 @@ from buildmpc_ros.core.models.features import (
     one_hot_solar,
     window_starts,
 )
+from buildmpc_ros.core.mpc.recursion import RecursivePrediction
 from buildmpc_ros.core.types import AffinePrediction, Dataset, Forecast
 
 FIT_METHODS = ("nnls", "lstsq", "lasso")
@@ -408,28 +409,28 @@ class ArmaxModel(DynamicsModel):
         """Exact affine map ``temperature = offset + gain · duty`` of :meth:`predict`.
 
         The offset is the prediction with all planned duties zero; the gains follow from the
-        same recursion applied to the sensitivities (no finite differences).
+        recursion of :meth:`recursion` applied to the sensitivities (no finite differences).
+        """
+        return self.recursion(history, forecast).to_affine()
+
+    def recursion(self, history: Dataset, forecast: Forecast) -> RecursivePrediction:
+        """:meth:`predict` as a sparse linear recursion in the duty cycles.
+
+        ``z[j] = sum_l A_l z[j-l] + sum_l b_l u[j-l]`` for the deviation ``z`` from the free
+        response, with ``A_l = diag(a_l) + diag(c_l) W`` (own lag, neighbour mean ``W``) for
+        l = 1..δ+1 and ``b_l`` the input coefficient of lag l times the duty's gain.
         """
         timeline = self.timeline(history, forecast)
-        n, r, p = forecast.horizon, self.rooms, timeline.past
-        offset = self._predict_timeline(timeline, np.zeros((1, n, r)))[0]
+        n, r = forecast.horizon, self.rooms
+        free = self._predict_timeline(timeline, np.zeros((1, n, r)))[0]
         coef = self._split()
-        weights = timeline.neighbour_weights
-        gain_per_duty = timeline.future_gain[0]  # (R,)
-        # sens[m] = d temperature(instant m - P) / d duty, shape (R, N, R).
-        sens = np.zeros((p + 1 + n, r, n, r))
-        rooms = np.arange(r)
-        for j in range(n):
-            value = np.zeros((r, n, r))
-            for lag in range(self.delta + 1):
-                s = sens[p + j - lag]
-                value += coef["a"][:, lag, None, None] * s
-                value += coef["c"][:, lag, None, None] * np.einsum("im,mkn->ikn", weights, s)
-                step = j - lag
-                if step >= 0:
-                    value[rooms, step, rooms] += coef["b"][:, lag] * gain_per_duty
-            sens[p + j + 1] = value
-        return AffinePrediction(offset_c=offset, gain_c=sens[p + 1 :])
+        weights = sp.csr_matrix(timeline.neighbour_weights)
+        state = [
+            sp.diags(coef["a"][:, lag]) + sp.diags(coef["c"][:, lag]) @ weights
+            for lag in range(self.delta + 1)
+        ]
+        input_gain = coef["b"].T * timeline.future_gain[0][None, :]
+        return RecursivePrediction(free_c=free, state_gain=state, input_gain=input_gain)
 
     # ------------------------------------------------------------------ analysis
     def coefficient_table(self) -> list[tuple[str, str, int, float]]:

@@ -42,7 +42,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from buildmpc_ros.core.mpc.problem import MpcProblem, MpcSolution, MpcWeights
-from buildmpc_ros.core.mpc.qp import AffineMpcSolver
+from buildmpc_ros.core.mpc.recursion import RecursivePrediction
+from buildmpc_ros.core.mpc.solvers import MpcQpSolver
 from buildmpc_ros.core.types import (
     MODE_COOLING,
     MODE_HEATING,
@@ -242,9 +243,11 @@ class MpcController:
         The R rooms, in the order of every per-room array.
     config : ControllerConfig
     predictor : callable
-        ``predictor(history, forecast)`` -> :class:`AffinePrediction` (solved as a QP with
-        OSQP) or a torch function ``duty (N, R) -> temperature (N, R)`` convex in the duty
-        (solved with :class:`ConvexMpcSolver`). ``history`` and ``forecast`` are passed
+        ``predictor(history, forecast)`` -> :class:`AffinePrediction` or
+        :class:`~buildmpc_ros.core.mpc.recursion.RecursivePrediction` (solved as a QP by
+        :class:`~buildmpc_ros.core.mpc.solvers.MpcQpSolver`) or a torch function
+        ``duty (N, R) -> temperature (N, R)`` convex in the duty (solved with
+        :class:`ConvexMpcSolver`). ``history`` and ``forecast`` are passed
         through untouched.
     affine_solver, convex_solver : optional
         Solvers to use instead of the default ones (objects with
@@ -287,7 +290,7 @@ class MpcController:
 
     def _affine(self) -> _Solver:
         if self._affine_solver is None:
-            self._affine_solver = AffineMpcSolver(
+            self._affine_solver = MpcQpSolver(
                 self.config.horizon,
                 self.rooms,
                 self.config.weights,
@@ -379,7 +382,7 @@ class MpcController:
 
         solution: MpcSolution | None = None
         try:
-            if isinstance(prediction, AffinePrediction):
+            if isinstance(prediction, (AffinePrediction, RecursivePrediction)):
                 if (prediction.horizon, prediction.rooms) != (n, r):
                     return self._fallback(
                         temperature,

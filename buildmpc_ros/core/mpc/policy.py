@@ -128,6 +128,10 @@ class MpcPolicy:
         return int(self.model.lags_required)
 
     def predict(self, history: Any, forecast: Forecast) -> Any:
+        # A model that keeps its recursion (ARMAX) hands it over: the solver condenses it
+        # for small problems and keeps the sparse form for large ones.
+        if hasattr(self.model, "recursion"):
+            return self.model.recursion(history, forecast)
         if self.model.is_affine:
             return self.model.affine(history, forecast)
         timeline = self.model.timeline(history, forecast)

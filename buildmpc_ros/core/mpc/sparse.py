@@ -1,0 +1,147 @@
+"""The MPC problem as a QP, in sparse (recursion) and condensed (dense gain) form.
+
+Both forms share the scaling of :mod:`.qp`: the cost is divided by ``lambda`` (one kelvin of
+violation per step costs 1, duties and slacks are of one order), and temperatures are written
+as deviations ``z = y - offset`` from the free response, so rows compare a few kelvin with a
+few kelvin, never ~20 °C with ~20 °C.
+
+Sparse form, from a :class:`~.recursion.RecursivePrediction`, variables ``x = [u, z, eps]``
+(each N·R, row-major over (step k, room i))::
+
+    minimise    (1/lambda) sum R u^2 + sum eps
+    subject to  z[j] - sum_l A_l z[j-l] - sum_l b_l u[j-l] = 0      (N·R rows, the model)
+                z + eps >= lower - offset,  z - eps <= upper - offset
+                0 <= u <= duty_max,  eps >= 0
+
+Its non-zeros grow as N·R times the terms per room. Condensed form, from an
+:class:`~buildmpc_ros.core.types.AffinePrediction`, variables ``x = [u, eps]``: the same
+problem with ``z = G u`` substituted (no equality rows, a dense G below its diagonal).
+
+Both come as a :class:`QpData` ``min 1/2 x'Px + q'x, row_lower <= A x <= row_upper,
+var_lower <= x <= var_upper`` that every solver adapter of :mod:`.solvers` reads.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from buildmpc_ros.core.mpc.problem import MpcProblem, MpcWeights
+from buildmpc_ros.core.mpc.recursion import RecursivePrediction
+from buildmpc_ros.core.types import AffinePrediction
+
+__all__ = ["QpData", "condensed_qp", "sparse_qp"]
+
+
+@dataclass
+class QpData:
+    """``min 1/2 x'Px + q'x  s.t.  row_lower <= A x <= row_upper, var_lower <= x <= var_upper``.
+
+    Attributes
+    ----------
+    p_diag : (n,) array
+        The (diagonal) Hessian P.
+    q : (n,) array
+    a : (m, n) sparse CSC matrix or dense array
+    row_lower, row_upper : (m,) arrays (``-inf`` / ``inf`` for none; equal for equality rows)
+    var_lower, var_upper : (n,) arrays
+    duty : slice
+        Where the N·R duties sit in x (row-major over (step, room)).
+    equality_rows : int
+        The first rows that are equalities (the model's recursion; 0 in condensed form).
+    """
+
+    p_diag: np.ndarray
+    q: np.ndarray
+    a: sp.csc_matrix | np.ndarray
+    row_lower: np.ndarray
+    row_upper: np.ndarray
+    var_lower: np.ndarray
+    var_upper: np.ndarray
+    duty: slice
+    equality_rows: int
+
+    @property
+    def variables(self) -> int:
+        return int(self.q.size)
+
+    @property
+    def is_lp(self) -> bool:
+        return not np.any(self.p_diag)
+
+    def objective(self, x: np.ndarray) -> float:
+        """The scaled objective ``1/2 x'Px + q'x``."""
+        return float(0.5 * np.dot(self.p_diag * x, x) + np.dot(self.q, x))
+
+
+def _cost(n: int, r: int, weights: MpcWeights, blocks: int) -> tuple[np.ndarray, np.ndarray]:
+    """Diagonal P and q of ``[u, (z,) eps]``: ``(1/lambda) sum R u^2 + sum eps``."""
+    nr = n * r
+    p = np.zeros(blocks * nr)
+    p[:nr] = np.tile(2.0 * weights.input_weight_per_room(r), n) / weights.slack_weight
+    q = np.zeros(blocks * nr)
+    q[-nr:] = 1.0
+    return p, q
+
+
+def _variable_bounds(n: int, problem: MpcProblem, blocks: int) -> tuple[np.ndarray, np.ndarray]:
+    nr = n * problem.rooms
+    lower = np.full(blocks * nr, -np.inf)
+    upper = np.full(blocks * nr, np.inf)
+    lower[:nr] = 0.0
+    upper[:nr] = np.tile(problem.duty_max, n)
+    lower[-nr:] = 0.0
+    return lower, upper
+
+
+def sparse_qp(prediction: RecursivePrediction, problem: MpcProblem, weights: MpcWeights) -> QpData:
+    """The sparse QP of the module documentation (``3 N·R`` variables)."""
+    n, r = prediction.horizon, prediction.rooms
+    nr = n * r
+    eye = sp.identity(nr, format="csr")
+    dyn_z = sp.identity(nr, format="csr")
+    dyn_u = sp.csr_matrix((nr, nr))
+    for lag, a in enumerate(prediction.state_gain, start=1):
+        if lag < n:
+            dyn_z = dyn_z - sp.kron(sp.eye(n, k=-lag), a, format="csr")
+    for lag, b in enumerate(prediction.input_gain):
+        if lag < n:
+            dyn_u = dyn_u - sp.kron(sp.eye(n, k=-lag), sp.diags(b), format="csr")
+    zero = sp.csr_matrix((nr, nr))
+    a = sp.bmat([[dyn_u, dyn_z, zero], [None, eye, eye], [None, eye, -eye]], format="csc")
+    offset = prediction.free_c.ravel()
+    row_lower = np.concatenate(
+        [np.zeros(nr), problem.lower_c.ravel() - offset, np.full(nr, -np.inf)]
+    )
+    row_upper = np.concatenate(
+        [np.zeros(nr), np.full(nr, np.inf), problem.upper_c.ravel() - offset]
+    )
+    p, q = _cost(n, r, weights, 3)
+    var_lower, var_upper = _variable_bounds(n, problem, 3)
+    return QpData(p, q, a, row_lower, row_upper, var_lower, var_upper, slice(0, nr), nr)
+
+
+def condensed_qp(prediction: AffinePrediction, problem: MpcProblem, weights: MpcWeights) -> QpData:
+    """The condensed QP of the module documentation (``2 N·R`` variables, dense A)."""
+    n, r = prediction.horizon, prediction.rooms
+    nr = n * r
+    gain = prediction.gain_c.reshape(nr, nr)
+    eye = np.eye(nr)
+    a = np.block([[gain, eye], [gain, -eye]])
+    offset = prediction.offset_c.ravel()
+    row_lower = np.concatenate([problem.lower_c.ravel() - offset, np.full(nr, -np.inf)])
+    row_upper = np.concatenate([np.full(nr, np.inf), problem.upper_c.ravel() - offset])
+    p, q = _cost(n, r, weights, 2)
+    var_lower, var_upper = _variable_bounds(n, problem, 2)
+    # An upper bound on each slack that no optimum reaches (its violation at the worst
+    # duties): it changes no solution, and keeps every variable of the LP (R = 0) bounded, on
+    # which DAQP's proximal iterations otherwise stopped as "unbounded" once in ~100 problems.
+    reach = np.abs(gain) @ np.tile(problem.duty_max, n)
+    worst = np.maximum(
+        np.where(np.isfinite(row_lower[:nr]), row_lower[:nr], 0.0),
+        -np.where(np.isfinite(row_upper[nr:]), row_upper[nr:], 0.0),
+    )
+    var_upper[nr:] = np.maximum(worst, 0.0) + reach + 1.0
+    return QpData(p, q, a, row_lower, row_upper, var_lower, var_upper, slice(0, nr), 0)
