@@ -1,7 +1,8 @@
 """Solar geometry and the paper's window-gain model.
 
-The sun position comes from pvlib (NREL SPA, vectorised); each call has a fixed overhead of a
-few milliseconds, so callers pass whole arrays of times (a day at a time, say) and cache.
+The sun position comes from pvlib's NREL SPA (vectorised numpy), loaded without pvlib's package
+and pandas; each call still has a fixed overhead, so callers pass whole arrays of times (a day
+at a time, say) and cache.
 
 The solar gain through a window follows the paper's physics-informed model
 
@@ -15,8 +16,43 @@ horizontal irradiance. ``cot(β) I_hor`` is the irradiance on a vertical surface
 
 from __future__ import annotations
 
+import importlib.util
+import os
+import sys
+from functools import cache
+from types import ModuleType
+
 import numpy as np
-import pandas as pd
+
+# pvlib's defaults for its NREL SPA (``get_solarposition(method="nrel_numpy")``).
+_SPA_TEMPERATURE_C = 12.0
+_SPA_DELTA_T_S = 67.0
+_SPA_REFRACTION_DEG = 0.5667
+
+
+@cache
+def _spa() -> ModuleType:
+    """pvlib's NREL SPA module (plain numpy) without importing pvlib itself.
+
+    ``import pvlib.spa`` runs ``pvlib/__init__``, which imports pandas (about 40 MB and 0.3 s
+    in every process that only needs the sun); the module itself needs only numpy, so it is
+    loaded from its file. The numba switch it reads is forced off, as pvlib does for
+    ``how="numpy"``.
+    """
+    spec = importlib.util.find_spec("pvlib")
+    if spec is None or not spec.submodule_search_locations:
+        raise ImportError("pvlib is not installed")
+    path = os.path.join(next(iter(spec.submodule_search_locations)), "spa.py")
+    module_spec = importlib.util.spec_from_file_location("_buildmpc_pvlib_spa", path)
+    module = importlib.util.module_from_spec(module_spec)
+    saved = os.environ.pop("PVLIB_USE_NUMBA", None)
+    try:
+        module_spec.loader.exec_module(module)
+    finally:
+        if saved is not None:
+            os.environ["PVLIB_USE_NUMBA"] = saved
+    sys.modules.setdefault("_buildmpc_pvlib_spa", module)
+    return module
 
 
 def sun_position(
@@ -37,7 +73,9 @@ def sun_position(
     altitude_m : float
         Site altitude, m (sets the pressure of the refraction correction).
     method : str
-        pvlib solar-position algorithm (``"nrel_numpy"``, the NREL SPA; ``"ephemeris"``...).
+        ``"nrel_numpy"`` (the NREL SPA, computed by pvlib's ``spa`` module directly, the
+        numbers of ``pvlib.solarposition.get_solarposition`` with that method) or any other
+        pvlib algorithm (``"ephemeris"``...), computed through pvlib and pandas.
 
     Returns
     -------
@@ -45,8 +83,6 @@ def sun_position(
         Apparent (refraction-corrected) elevation above the horizon and azimuth from north,
         clockwise (90° = east, 180° = south), degrees.
     """
-    from pvlib import solarposition
-
     time_s = np.asarray(time_s, dtype=float)
     if not np.all(np.isfinite(time_s)):
         raise ValueError("time_s must be finite")
@@ -58,12 +94,44 @@ def sun_position(
     flat = time_s.reshape(-1)
     if flat.size == 0:
         return np.zeros(time_s.shape), np.zeros(time_s.shape)
+    if method != "nrel_numpy":
+        return _pvlib_position(flat, latitude_deg, longitude_deg, altitude_m, method, time_s.shape)
+    # pvlib's standard-atmosphere pressure (``atmosphere.alt2pres``), in mbar for the SPA.
+    pressure_mbar = ((44331.514 - altitude_m) / 11880.516) ** (1 / 0.1902632)
+    _, _, elevation, _, azimuth, _ = _spa().solar_position(
+        flat,
+        latitude_deg,
+        longitude_deg,
+        altitude_m,
+        pressure_mbar,
+        _SPA_TEMPERATURE_C,
+        _SPA_DELTA_T_S,
+        _SPA_REFRACTION_DEG,
+    )
+    return (
+        np.asarray(elevation, dtype=float).reshape(time_s.shape),
+        np.asarray(azimuth, dtype=float).reshape(time_s.shape),
+    )
+
+
+def _pvlib_position(
+    flat: np.ndarray,
+    latitude_deg: float,
+    longitude_deg: float,
+    altitude_m: float,
+    method: str,
+    shape: tuple[int, ...],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sun position by ``pvlib.solarposition.get_solarposition`` (pandas) for ``method``."""
+    import pandas as pd
+    from pvlib import solarposition
+
     index = pd.DatetimeIndex(pd.to_datetime(flat, unit="s", utc=True))
     position = solarposition.get_solarposition(
         index, latitude_deg, longitude_deg, altitude=altitude_m, method=method
     )
-    elevation = position["apparent_elevation"].to_numpy(dtype=float).reshape(time_s.shape)
-    azimuth = position["azimuth"].to_numpy(dtype=float).reshape(time_s.shape)
+    elevation = position["apparent_elevation"].to_numpy(dtype=float).reshape(shape)
+    azimuth = position["azimuth"].to_numpy(dtype=float).reshape(shape)
     return elevation, azimuth
 
 

@@ -424,13 +424,13 @@ class ArmaxModel(DynamicsModel):
         n, r = forecast.horizon, self.rooms
         free = self._predict_timeline(timeline, np.zeros((1, n, r)))[0]
         coef = self._split()
-        weights = sp.csr_matrix(timeline.neighbour_weights)
-        state = [
-            sp.diags(coef["a"][:, lag]) + sp.diags(coef["c"][:, lag]) @ weights
-            for lag in range(self.delta + 1)
-        ]
-        input_gain = coef["b"].T * timeline.future_gain[0][None, :]
-        return RecursivePrediction(free_c=free, state_gain=state, input_gain=input_gain)
+        return RecursivePrediction(
+            free_c=free,
+            own_gain=coef["a"].T,
+            neighbour_gain=coef["c"].T,
+            neighbours=timeline.neighbour_weights,
+            input_gain=coef["b"].T * timeline.future_gain[0][None, :],
+        )
 
     # ------------------------------------------------------------------ analysis
     def coefficient_table(self) -> list[tuple[str, str, int, float]]:

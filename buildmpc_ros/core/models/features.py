@@ -33,7 +33,6 @@ linear function of the duty.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
@@ -392,15 +391,34 @@ def vertical_irradiance_at(time_s: np.ndarray, ghi_w_m2: np.ndarray, site: Site)
     return vertical_irradiance(ghi, elevation.reshape(time_s.shape))
 
 
-@functools.lru_cache(maxsize=64)
+# Sun elevation per site and exact time, deg. The SPA is elementwise (the same time gives the
+# same bits whatever array it is computed in), so values computed ahead are exact.
+_ELEVATION: dict[Site, dict[float, float]] = {}
+_ELEVATION_MAX = 100_000
+# On a miss, the times of the next two days on the same grid are computed too: the next
+# control steps' horizons then hit the cache (a call of the SPA costs milliseconds).
+_AHEAD_S = 2 * DAY_S
+_AHEAD_MAX = 1024
+
+
 def _cached_elevation(time_bytes: bytes, site: Site) -> np.ndarray:
-    # The same horizon is evaluated many times per control step (gradient-free solvers), and
-    # each pvlib call costs milliseconds; the cache key is the exact times.
     times = np.frombuffer(time_bytes, dtype=float)
-    elevation, _ = sun_position(times, site.latitude_deg, site.longitude_deg, site.altitude_m)
-    elevation = np.asarray(elevation, dtype=float)
-    elevation.setflags(write=False)
-    return elevation
+    cache = _ELEVATION.setdefault(site, {})
+    keys = times.tolist()
+    missing = np.array(sorted({t for t in keys if t not in cache}), dtype=float)
+    if missing.size:
+        if len(cache) + missing.size > _ELEVATION_MAX:
+            cache.clear()
+        spacing = np.diff(np.unique(times))
+        step = float(spacing.min()) if spacing.size else 0.0
+        ahead = np.zeros(0)
+        if step > 0:
+            count = min(int(_AHEAD_S // step), _AHEAD_MAX)
+            ahead = missing[-1] + step * np.arange(1, count + 1)
+        query = np.concatenate([missing, ahead])
+        elevation, _ = sun_position(query, site.latitude_deg, site.longitude_deg, site.altitude_m)
+        cache.update(zip(query.tolist(), np.asarray(elevation, dtype=float).tolist(), strict=True))
+    return np.array([cache[t] for t in keys], dtype=float)
 
 
 # ---------------------------------------------------------------------- timelines

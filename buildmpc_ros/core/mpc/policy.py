@@ -19,6 +19,7 @@ from buildmpc_ros.core.history import DatasetBuilder
 from buildmpc_ros.core.mpc.controller import ControlDecision, ControllerConfig, MpcController
 from buildmpc_ros.core.mpc.problem import MpcProblem, MpcWeights
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, Forecast
+from buildmpc_ros.core.units import DAY_S
 
 
 @dataclass(frozen=True)
@@ -48,12 +49,41 @@ class MpcSettings:
         return cls(**{k: float(v) for k, v in params.items() if k in known})
 
 
+# Comfort bounds by (schedule, season) and exact instant. ``ComfortSchedule.bounds`` is
+# elementwise but converts time zones through pandas (milliseconds per call), so on a miss the
+# bounds of the next two days on the control grid are computed at once.
+_BOUNDS: dict[tuple[Any, int], dict[float, tuple[float, float]]] = {}
+_BOUNDS_MAX = 100_000
+_BOUNDS_AHEAD_S = 2 * DAY_S
+
+
+def _comfort_bounds(
+    config: LoopConfig, ends_s: np.ndarray, season: int
+) -> tuple[np.ndarray, np.ndarray]:
+    cache = _BOUNDS.setdefault((config.comfort, season), {})
+    keys = ends_s.tolist()
+    if any(t not in cache for t in keys):
+        if len(cache) > _BOUNDS_MAX:
+            cache.clear()
+        count = max(int(_BOUNDS_AHEAD_S // config.step_s), len(keys))
+        query = ends_s[0] + config.step_s * np.arange(count)
+        query = np.unique(np.concatenate([ends_s, query]))
+        lower, upper = config.comfort.bounds(query, season)
+        values = zip(
+            np.asarray(lower, float).tolist(), np.asarray(upper, float).tolist(), strict=True
+        )
+        cache.update(zip(query.tolist(), values, strict=True))
+    lower = np.array([cache[t][0] for t in keys])
+    upper = np.array([cache[t][1] for t in keys])
+    return lower, upper
+
+
 def comfort_problem(config: LoopConfig, time_s: float, mode: int) -> MpcProblem:
     """Comfort bounds at the end of each horizon step from ``time_s`` (N, R)."""
     n, rooms = config.horizon_steps, len(config.room_names)
     ends = time_s + config.step_s * (np.arange(n) + 1.0)
     season = mode if mode in (MODE_HEATING, MODE_COOLING) else MODE_HEATING
-    lower, upper = config.comfort.bounds(ends, season)
+    lower, upper = _comfort_bounds(config, ends, season)
     return MpcProblem(
         lower_c=np.repeat(np.asarray(lower, float)[:, None], rooms, 1),
         upper_c=np.repeat(np.asarray(upper, float)[:, None], rooms, 1),

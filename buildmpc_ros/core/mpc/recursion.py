@@ -31,19 +31,30 @@ __all__ = ["RecursivePrediction", "random_recursion_problem"]
 class RecursivePrediction:
     """Predicted temperatures as a linear recursion in the planned duty cycles.
 
+    ``z[j] = sum_{l=1..L} (own_l * z[j-l] + neighbour_l * (W @ z[j-l]))
+    + sum_{l=0..M-1} input_l * u[j-l]``, ``z[j < 0] = 0``, temperature ``free_c + z``: the
+    ARMAX structure (a room's own lags, the mean of its neighbours, its own inputs), with
+    ``A_l = diag(own_l) + diag(neighbour_l) W``.
+
     Attributes
     ----------
     free_c : (N, R) array, °C
         Temperatures at the end of each step with every planned duty zero.
-    state_gain : list of L sparse (R, R) matrices, K per K
-        ``A_l``, l = 1..L: effect of the deviation ``l`` steps earlier.
+    own_gain : (L, R) array, K per K
+        Effect of a room's own deviation ``l = 1..L`` steps earlier.
+    neighbour_gain : (L, R) array, K per K
+        Effect of the neighbour mean ``W z`` ``l`` steps earlier.
+    neighbours : (R, R) sparse matrix or array
+        ``W``: row i averages room i's neighbours (zero row: none).
     input_gain : (M, R) array, K per unit duty
-        ``b_l``, l = 0..M-1: effect of a room's own duty ``l`` steps earlier (``l = 0``: the
-        step that ends at the predicted instant).
+        Effect of a room's own duty ``l = 0..M-1`` steps earlier (``l = 0``: the step that
+        ends at the predicted instant).
     """
 
     free_c: np.ndarray
-    state_gain: list[sp.csr_matrix]
+    own_gain: np.ndarray
+    neighbour_gain: np.ndarray
+    neighbours: sp.csr_matrix | np.ndarray
     input_gain: np.ndarray
 
     def __post_init__(self) -> None:
@@ -51,13 +62,20 @@ class RecursivePrediction:
         if self.free_c.ndim != 2:
             raise ValueError(f"free_c must be (N, R), got shape {self.free_c.shape}")
         r = self.free_c.shape[1]
-        self.state_gain = [sp.csr_matrix(a, dtype=float) for a in self.state_gain]
-        for a in self.state_gain:
-            if a.shape != (r, r):
-                raise ValueError(f"state_gain matrices must be ({r}, {r}), got {a.shape}")
+        self.own_gain = np.atleast_2d(np.asarray(self.own_gain, dtype=float))
+        self.neighbour_gain = np.atleast_2d(np.asarray(self.neighbour_gain, dtype=float))
         self.input_gain = np.atleast_2d(np.asarray(self.input_gain, dtype=float))
-        if self.input_gain.ndim != 2 or self.input_gain.shape[1] != r:
+        if self.own_gain.shape[1:] != (r,) or self.neighbour_gain.shape != self.own_gain.shape:
+            raise ValueError(
+                f"own_gain and neighbour_gain must be (L, {r}), got {self.own_gain.shape}, "
+                f"{self.neighbour_gain.shape}"
+            )
+        if self.input_gain.shape[1:] != (r,):
             raise ValueError(f"input_gain must be (M, {r}), got {self.input_gain.shape}")
+        if not sp.issparse(self.neighbours):  # small buildings: kept dense, cheaper
+            self.neighbours = np.asarray(self.neighbours, dtype=float)
+        if self.neighbours.shape != (r, r):
+            raise ValueError(f"neighbours must be ({r}, {r}), got {self.neighbours.shape}")
 
     @property
     def horizon(self) -> int:
@@ -75,44 +93,67 @@ class RecursivePrediction:
     def is_finite(self) -> bool:
         return bool(
             np.all(np.isfinite(self.free_c))
+            and np.all(np.isfinite(self.own_gain))
+            and np.all(np.isfinite(self.neighbour_gain))
             and np.all(np.isfinite(self.input_gain))
-            and all(np.all(np.isfinite(a.data)) for a in self.state_gain)
+            and np.all(np.isfinite(self._dense_or_data()))
         )
+
+    def _dense_or_data(self) -> np.ndarray:
+        return self.neighbours.data if sp.issparse(self.neighbours) else self.neighbours
+
+    def state_matrices(self) -> list[sp.csr_matrix]:
+        """``A_l`` (R, R), l = 1..L, sparse."""
+        w = sp.csr_matrix(self.neighbours)
+        return [
+            (sp.diags(own) + sp.diags(cross) @ w).tocsr()
+            for own, cross in zip(self.own_gain, self.neighbour_gain, strict=True)
+        ]
 
     def temperatures(self, duty: np.ndarray) -> np.ndarray:
         """Run the recursion for ``duty`` (N, R); returns (N, R) °C."""
         duty = np.asarray(duty, dtype=float)
         if duty.shape != self.free_c.shape:
             raise ValueError(f"duty must have shape {self.free_c.shape}, got {duty.shape}")
-        n = self.horizon
-        z = np.zeros_like(self.free_c)
+        n, r = self.free_c.shape
+        z = np.zeros((n, r))
+        mean = np.zeros((n, r))  # W z[j], kept for the later steps
         for j in range(n):
-            value = np.zeros(self.rooms)
-            for lag, a in enumerate(self.state_gain, start=1):
-                if j - lag >= 0:
-                    value += a @ z[j - lag]
-            for lag, b in enumerate(self.input_gain):
-                if j - lag >= 0:
-                    value += b * duty[j - lag]
+            value = np.zeros(r)
+            for lag in range(1, min(j, self.own_gain.shape[0]) + 1):
+                value += self.own_gain[lag - 1] * z[j - lag]
+                value += self.neighbour_gain[lag - 1] * mean[j - lag]
+            for lag in range(min(j + 1, self.input_gain.shape[0])):
+                value += self.input_gain[lag] * duty[j - lag]
             z[j] = value
+            mean[j] = self.neighbours @ value
         return self.free_c + z
 
+    def impulse_responses(self) -> np.ndarray:
+        """(N, R, R): ``[d][i, m]`` = deviation of room i ``d`` steps after a unit duty of
+        room m (the recursion is time invariant, so that is all of the condensed gain)."""
+        n, r = self.free_c.shape
+        w = self.neighbours.toarray() if sp.issparse(self.neighbours) else self.neighbours
+        state = [
+            np.diag(own) + cross[:, None] * w
+            for own, cross in zip(self.own_gain, self.neighbour_gain, strict=True)
+        ]
+        response = np.zeros((n, r, r))
+        for d in range(n):
+            value = response[d]
+            for lag in range(1, min(d, len(state)) + 1):
+                value += state[lag - 1] @ response[d - lag]
+            if d < self.input_gain.shape[0]:
+                value[np.arange(r), np.arange(r)] += self.input_gain[d]
+        return response
+
     def to_affine(self) -> AffinePrediction:
-        """Condense into the dense (N, R, N, R) gain (cost O(N² R² · L), for small problems)."""
-        n, r = self.horizon, self.rooms
-        dense = [a.toarray() for a in self.state_gain]
-        # sens[j] = d z[j] / d u, (R, N, R)
-        sens = np.zeros((n, r, n, r))
-        rooms = np.arange(r)
-        for j in range(n):
-            value = sens[j]
-            for lag, a in enumerate(dense, start=1):
-                if j - lag >= 0:
-                    value += np.tensordot(a, sens[j - lag], axes=(1, 0))
-            for lag, b in enumerate(self.input_gain):
-                if j - lag >= 0:
-                    value[rooms, j - lag, rooms] += b
-        return AffinePrediction(offset_c=self.free_c.copy(), gain_c=sens)
+        """Condense into the dense (N, R, N, R) gain (for small problems: N² R² entries)."""
+        n = self.horizon
+        response = self.impulse_responses()
+        delay = np.arange(n)[:, None] - np.arange(n)[None, :]  # k - j
+        gain = response[np.maximum(delay, 0)] * (delay >= 0)[:, :, None, None]  # (k, j, i, m)
+        return AffinePrediction(offset_c=self.free_c.copy(), gain_c=gain.transpose(0, 2, 1, 3))
 
 
 def random_recursion_problem(
@@ -127,8 +168,8 @@ def random_recursion_problem(
     """A random multi-room ARMAX-like heating problem, for tests and the scaling benchmark.
 
     The rooms sit in a row, each touching ``neighbours`` others (half on each side); each has
-    ``lags`` own and neighbour lags (own AR sum 0.6..0.85, neighbour sum 0.1 · its own, so the
-    recursion is stable) and duty gains over the same lags that heat it by 1..3 K per step at
+    ``lags`` own and neighbour-mean lags (own AR sum 0.6..0.85, neighbour sum 0.1 · its own,
+    so the recursion is stable) and duty gains over the same lags that heat it by 1..3 K per step at
     full duty in steady state. The free response drifts from 19.5..22 °C towards a cold
     ambient, and the comfort band is 21..23 °C, so the optimum mixes active and inactive duty
     bounds and comfort rows.
@@ -141,7 +182,7 @@ def random_recursion_problem(
     lags : int
         L, lags of the temperatures and the inputs (the paper's δ + 1).
     neighbours : int
-        Neighbours per room (fewer at the ends of the row).
+        Neighbours per room (fewer at the ends of the row); 0 gives independent rooms.
     input_weight : float
         R of the paper (0: a linear programme); the problem carries it with λ = 100.
 
@@ -158,27 +199,30 @@ def random_recursion_problem(
     offsets = [d for k in range(1, neighbours // 2 + 1) for d in (-k, k)]
     if neighbours % 2:
         offsets.append(neighbours // 2 + 1)
-    state = []
-    for lag in range(lags):
-        rows, cols, vals = [np.arange(r)], [np.arange(r)], [own[:, lag]]
-        for d in offsets:
-            i = np.arange(max(0, -d), min(r, r - d))
-            rows.append(i)
-            cols.append(i + d)
-            vals.append(0.1 * own[i, lag] / max(len(offsets), 1))
-        state.append(
-            sp.csr_matrix(
-                (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), (r, r)
-            )
-        )
-    memory = 1.0 - own.sum(axis=1)  # steady-state gain of a unit input
+    rows, cols = [], []
+    for d in offsets:
+        i = np.arange(max(0, -d), min(r, r - d))
+        rows.append(i)
+        cols.append(i + d)
+    rows_all = np.concatenate(rows) if rows else np.zeros(0, int)
+    cols_all = np.concatenate(cols) if cols else np.zeros(0, int)
+    adjacency = sp.csr_matrix((np.ones(rows_all.size), (rows_all, cols_all)), (r, r))
+    count = np.asarray(adjacency.sum(axis=1)).ravel()
+    mean = sp.diags(np.where(count > 0, 1.0 / np.maximum(count, 1), 0.0)) @ adjacency
+    memory = 1.0 - 1.1 * own.sum(axis=1)  # steady-state gain of a unit input
     steady_k = rng.uniform(1.0, 3.0, r)
     split = rng.dirichlet(np.full(lags, 2.0), r)
     input_gain = (split * (steady_k * memory)[:, None]).T
     start = rng.uniform(19.5, 22.0, r)
     drift = rng.uniform(0.05, 0.3, r)
     free = start[None, :] - drift[None, :] * np.arange(1, n + 1)[:, None]
-    prediction = RecursivePrediction(free_c=free, state_gain=state, input_gain=input_gain)
+    prediction = RecursivePrediction(
+        free_c=free,
+        own_gain=own.T,
+        neighbour_gain=0.1 * own.T,
+        neighbours=mean.tocsr(),
+        input_gain=input_gain,
+    )
     problem = MpcProblem(
         lower_c=np.full((n, r), 21.0),
         upper_c=np.full((n, r), 23.0),

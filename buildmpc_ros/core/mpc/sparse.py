@@ -103,7 +103,7 @@ def sparse_qp(prediction: RecursivePrediction, problem: MpcProblem, weights: Mpc
     eye = sp.identity(nr, format="csr")
     dyn_z = sp.identity(nr, format="csr")
     dyn_u = sp.csr_matrix((nr, nr))
-    for lag, a in enumerate(prediction.state_gain, start=1):
+    for lag, a in enumerate(prediction.state_matrices(), start=1):
         if lag < n:
             dyn_z = dyn_z - sp.kron(sp.eye(n, k=-lag), a, format="csr")
     for lag, b in enumerate(prediction.input_gain):
