@@ -10,7 +10,9 @@ flagged with a reason, so the plant is never left without a sensible command:
 - any exception raised by the predictor or the solver;
 - a prediction that does not match the rooms or the horizon;
 - a solver status other than ``"optimal"`` / ``"inaccurate"`` (``"failed"``,
-  ``"time_limit"``) or a non-finite plan.
+  ``"time_limit"``) or a non-finite plan;
+- a mode that is only the caller's start-up default (``mode_known=False``: no heat meter
+  sample yet), so that such a decision is never silent.
 
 The fallback law is the building's hysteresis controller on the latest measurement, with the
 comfort bound at the end of the first step as the switching point and ``band_k`` as the width:
@@ -319,6 +321,8 @@ class MpcController:
         problem: MpcProblem,
         mode: int,
         inputs: ControlInputs | None = None,
+        *,
+        mode_known: bool = True,
     ) -> ControlDecision:
         """Compute the duty cycles for the step starting at ``now_s``.
 
@@ -340,6 +344,10 @@ class MpcController:
             Latest temperatures and the times of the inputs. When omitted they are read
             from ``history`` (``time_s[-1]``, ``temperature_c[-1]``) and ``forecast``
             (``time_s[0]``); if that is impossible the step falls back.
+        mode_known : bool
+            False when ``mode`` is only the caller's start-up default (no heat meter sample
+            yet): the step then returns the fallback for that mode, flagged, instead of a
+            silent decision.
 
         Returns
         -------
@@ -359,6 +367,13 @@ class MpcController:
         if mode != self._fallback_mode:
             self._fallback_on = None
             self._fallback_mode = mode
+        if not mode_known:
+            temperature = np.full(r, np.nan)
+            if inputs is not None and inputs.temperature_c.shape == (r,):
+                temperature = inputs.temperature_c
+            return self._fallback(
+                temperature, problem, mode, "mode unknown: no heat meter sample yet", None
+            )
         if mode == MODE_OFF:
             return self._normal(np.zeros(r), None, mode)
 

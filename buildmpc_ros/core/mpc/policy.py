@@ -18,7 +18,7 @@ from buildmpc_ros.core.config import LoopConfig
 from buildmpc_ros.core.history import DatasetBuilder
 from buildmpc_ros.core.mpc.controller import ControlDecision, ControllerConfig, MpcController
 from buildmpc_ros.core.mpc.problem import MpcProblem, MpcWeights
-from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, Forecast
+from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, MODE_OFF, Forecast
 from buildmpc_ros.core.units import DAY_S
 
 
@@ -109,6 +109,25 @@ def forecast_at(
     )
 
 
+def mode_is_metered(recent: Any, mode: int) -> bool:
+    """Whether ``mode`` comes from the heat meter rather than from the start-up default.
+
+    Before the first per-room energy estimate (RoomEnergy) the caller has no metered mode and
+    passes "off"; the history then holds no energy, supply or metered mode. The node and the
+    core loop both decide through this rule, so they flag the same instants.
+    """
+    if mode != MODE_OFF:
+        return True
+    try:
+        return bool(
+            np.any(np.isfinite(recent.energy_j))
+            or np.any(np.isfinite(recent.supply_c))
+            or np.any(np.asarray(recent.mode) != MODE_OFF)
+        )
+    except AttributeError:
+        return True
+
+
 def make_controller(config: LoopConfig, settings: MpcSettings, predictor: Any) -> MpcController:
     """The MPC controller of ``config``'s rooms, horizon and step with ``settings``."""
     return MpcController(
@@ -173,7 +192,9 @@ class MpcPolicy:
         """Decide the duty cycles for the step starting at ``time_s``."""
         recent = history.dataset(until_s=time_s, rows=self.history_rows)
         problem = comfort_problem(self.config, time_s, mode)
-        decision = self.controller.step(time_s, recent, forecast, problem, mode)
+        decision = self.controller.step(
+            time_s, recent, forecast, problem, mode, mode_known=mode_is_metered(recent, mode)
+        )
         self.last_decision, self.last_problem = decision, problem
         return decision
 
