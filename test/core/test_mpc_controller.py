@@ -152,6 +152,41 @@ def test_mode_off_closes_every_valve_without_fallback() -> None:
     assert predictor.calls == 0
 
 
+def test_start_up_default_mode_is_a_flagged_fallback_then_the_mpc_runs() -> None:
+    predictor = AffinePredictor()
+    controller = _controller(predictor)
+    first = controller.step(
+        NOW_S, None, _forecast(), _problem(), MODE_OFF, _inputs(), mode_known=False
+    )
+    assert first.fallback and first.fallback_started and "mode unknown" in first.fallback_reason
+    np.testing.assert_array_equal(first.duty, 0.0)  # no mode: no heat or cold on a guess
+    assert predictor.calls == 0
+    later = controller.step(NOW_S, None, _forecast(), _problem(), MODE_HEATING, _inputs())
+    assert not later.fallback and later.recovered
+
+
+def test_mode_is_metered_only_once_the_history_holds_an_energy_estimate() -> None:
+    from buildmpc_ros.core.mpc.policy import mode_is_metered
+
+    def history(energy: float, supply: float, mode: int) -> Dataset:
+        return Dataset(
+            room_names=ROOMS,
+            step_s=STEP_S,
+            time_s=np.array([NOW_S]),
+            temperature_c=np.full((1, 3), 21.0),
+            energy_j=np.full((1, 3), energy),
+            duty=np.full((1, 3), np.nan),
+            supply_c=np.array([supply]),
+            mode=np.array([mode]),
+            ambient_c=np.array([0.0]),
+            ghi_w_m2=np.array([0.0]),
+        )
+
+    assert not mode_is_metered(history(np.nan, np.nan, MODE_OFF), MODE_OFF)
+    assert mode_is_metered(history(0.0, 30.0, MODE_OFF), MODE_OFF)  # metered off
+    assert mode_is_metered(history(np.nan, np.nan, MODE_OFF), MODE_HEATING)
+
+
 def test_inputs_are_read_from_a_dataset_history() -> None:
     k = 4
     history = Dataset(

@@ -124,3 +124,33 @@ def test_window_gain_validation():
         window_gain_w(-1.0, 180.0, 0.5, 100.0, 30.0, 180.0)
     with pytest.raises(ValueError, match="latitude"):
         sun_position(0.0, 95.0, 8.0, 0.0)
+
+
+def test_sun_position_is_pvlibs_nrel_spa_bit_for_bit_without_pandas() -> None:
+    import subprocess
+    import sys
+
+    from buildmpc_ros.core.solar import _pvlib_position
+
+    times = 1735689600.0 + np.arange(0.0, 366 * 86400.0, 1800.0)  # 2025, half-hourly
+    for site in ((47.37, 8.54, 408.0), (-33.9, 18.4, 0.0), (64.1, -21.9, 50.0)):
+        lean = sun_position(times, *site)
+        reference = _pvlib_position(times, *site, "nrel_numpy", times.shape)
+        np.testing.assert_array_equal(lean[0], reference[0])
+        np.testing.assert_array_equal(lean[1], reference[1])
+    code = (
+        "import sys; from buildmpc_ros.core.solar import sun_position; "
+        "sun_position([0.0], 47.0, 8.0); print('pandas' in sys.modules, 'pvlib' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
+
+
+def test_sun_position_is_the_same_whatever_array_it_is_computed_in() -> None:
+    # The elevation cache of the model features relies on it.
+    times = 1735689600.0 + 900.0 + np.arange(0.0, 3 * 86400.0, 1800.0)
+    full = sun_position(times, 47.37, 8.54, 408.0)[0]
+    for start in range(0, times.size - 20, 5):
+        for count in (1, 4, 16, 17):
+            part = sun_position(times[start : start + count], 47.37, 8.54, 408.0)[0]
+            np.testing.assert_array_equal(part, full[start : start + count])
