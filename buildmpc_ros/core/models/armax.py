@@ -48,8 +48,6 @@ import time
 from typing import Any
 
 import numpy as np
-import osqp
-import scipy.optimize
 import scipy.sparse as sp
 
 from buildmpc_ros.core.models.base import (
@@ -295,6 +293,8 @@ class ArmaxModel(DynamicsModel):
 
     def _solve(self, x: np.ndarray, y: np.ndarray, ar: np.ndarray) -> np.ndarray:
         if self.fit_method == "nnls":
+            import scipy.optimize  # fitting only: a controller process never loads it
+
             theta, _ = scipy.optimize.nnls(x, y, maxiter=50 * x.shape[1])
         elif self.fit_method == "lstsq":
             theta = np.linalg.lstsq(x, y, rcond=None)[0]
@@ -340,6 +340,8 @@ class ArmaxModel(DynamicsModel):
         )
         lo = np.concatenate([lower, [-np.inf]])
         hi = np.concatenate([np.full(p, np.inf), [bound]])
+        import osqp  # fitting only: a controller process never loads it
+
         solver = osqp.OSQP()
         solver.setup(
             P=sp.triu(sp.csc_matrix(hessian), format="csc"),

@@ -163,6 +163,7 @@ def random_recursion_problem(
     *,
     lags: int = 4,
     neighbours: int = 2,
+    group: int | None = None,
     input_weight: float = 1.0,
 ) -> tuple[RecursivePrediction, MpcProblem]:
     """A random multi-room ARMAX-like heating problem, for tests and the scaling benchmark.
@@ -183,6 +184,9 @@ def random_recursion_problem(
         L, lags of the temperatures and the inputs (the paper's δ + 1).
     neighbours : int
         Neighbours per room (fewer at the ends of the row); 0 gives independent rooms.
+    group : int, optional
+        Rooms per apartment: rooms touch only within consecutive groups of this size (a
+        building of repeated apartments); None: one row through the whole building.
     input_weight : float
         R of the paper (0: a linear programme); the problem carries it with λ = 100.
 
@@ -206,6 +210,11 @@ def random_recursion_problem(
         cols.append(i + d)
     rows_all = np.concatenate(rows) if rows else np.zeros(0, int)
     cols_all = np.concatenate(cols) if cols else np.zeros(0, int)
+    if group is not None:
+        if group < 1:
+            raise ValueError(f"group must be >= 1, got {group}")
+        same = rows_all // group == cols_all // group
+        rows_all, cols_all = rows_all[same], cols_all[same]
     adjacency = sp.csr_matrix((np.ones(rows_all.size), (rows_all, cols_all)), (r, r))
     count = np.asarray(adjacency.sum(axis=1)).ravel()
     mean = sp.diags(np.where(count > 0, 1.0 / np.maximum(count, 1), 0.0)) @ adjacency
