@@ -213,3 +213,24 @@ def test_invalid_hyperparameters():
         ForestModel(["a"], STEP_S, horizon_max=0)
     with pytest.raises(ValueError, match="lags"):
         ForestModel(["a"], STEP_S, lags=0)
+
+
+def test_stacked_forests_average_the_same_leaves_as_each_forest(data, fitted):
+    from buildmpc_ros.core.models.forest import StackedForests
+
+    model, _ = fitted
+    t0, n = 700, 4
+    timeline = model.timeline(data.select(slice(t0 - 2, t0 + 1)), forecast_from(data, t0, n))
+    stacked = StackedForests.build([room[:n] for room in model.forests])
+    features = [
+        model.disturbance_features(timeline, i, step)[0]
+        for i in range(model.rooms)
+        for step in range(1, n + 1)
+    ]
+    coef = stacked.mean_coef(features)
+    for i in range(model.rooms):
+        for step in range(1, n + 1):
+            direct = model.forests[i][step - 1].mean_coef(features[i * n + step - 1][None])[0]
+            row = coef[i * n + step - 1]
+            np.testing.assert_allclose(row[: direct.size], direct, rtol=0, atol=1e-14)
+            assert np.all(row[direct.size :] == 0)

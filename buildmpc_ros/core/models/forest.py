@@ -448,22 +448,39 @@ class ForestModel(DynamicsModel):
         return out
 
     def affine(self, history: Dataset, forecast: Forecast) -> AffinePrediction:
-        """Exact affine map of :meth:`predict`: per step, the tree-averaged leaf regression."""
+        """Exact affine map of :meth:`predict`: per step, the tree-averaged leaf regression.
+
+        All forests of the horizon are traversed at once (:class:`StackedForests`): one
+        vectorised descent for every tree of every room and step.
+        """
         timeline = self.timeline(history, forecast)
         n, r = forecast.horizon, self.rooms
         self._check_horizon(n)
+        stacked = self._stacked(n)
+        x_d = [
+            self.disturbance_features(timeline, i, step)[0]
+            for i in range(r)
+            for step in range(1, n + 1)
+        ]
+        coef = stacked.mean_coef(x_d)  # (R·N, P), row i·N + step - 1
+        zero = np.zeros((1, n, r))
         offset = np.zeros((n, r))
         gain = np.zeros((n, r, n, r))
-        zero = np.zeros((1, n, r))
         for i in range(r):
+            x_c = self.control_features(timeline, zero, i, n)[0]  # u_0..u_{n-1}, past, 1
+            past_and_one = x_c[n:]
             for step in range(1, n + 1):
-                coef = self.forests[i][step - 1].mean_coef(
-                    self.disturbance_features(timeline, i, step)
-                )[0]
-                x_c = self.control_features(timeline, zero, i, step)[0]
-                offset[step - 1, i] = timeline.temperature_c[0, -1, i] + coef @ x_c
-                gain[step - 1, i, :step, i] = coef[:step] * timeline.future_gain[0, i]
+                c = coef[i * n + step - 1, : step + past_and_one.size]
+                offset[step - 1, i] = timeline.temperature_c[0, -1, i] + c[step:] @ past_and_one
+                gain[step - 1, i, :step, i] = c[:step] * timeline.future_gain[0, i]
         return AffinePrediction(offset_c=offset, gain_c=gain)
+
+    def _stacked(self, horizon: int) -> StackedForests:
+        key = (id(self.forests), horizon)
+        if getattr(self, "_stacked_key", None) != key:
+            self._stacked_forests = StackedForests.build([room[:horizon] for room in self.forests])
+            self._stacked_key = key
+        return self._stacked_forests
 
     # ------------------------------------------------------------------ files
     def to_arrays(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
@@ -532,6 +549,95 @@ class ForestModel(DynamicsModel):
         model.forests = forests
         model._fitted = True
         return model
+
+
+@dataclass
+class StackedForests:
+    """Many forests' trees as one set of arrays, to be descended in one vectorised pass.
+
+    Owner ``o`` (room i, step k at ``o = i·K + k - 1``) has its own features and trees; the
+    leaf coefficients of all owners are zero-padded to the longest.
+
+    Attributes
+    ----------
+    left, right, feature, threshold : (M,) arrays
+        Nodes of all trees, children as global indices.
+    roots, owner : (T,) int arrays
+        Root node and owner of every tree (trees of an owner are contiguous).
+    leaf_row : (M,) int array
+        Row of ``leaf_coef`` of each leaf.
+    leaf_coef : (L, P) array
+    depth : int
+    owners : int
+    features : int
+        Largest feature count of an owner.
+    """
+
+    left: np.ndarray
+    right: np.ndarray
+    feature: np.ndarray
+    threshold: np.ndarray
+    roots: np.ndarray
+    owner: np.ndarray
+    leaf_row: np.ndarray
+    leaf_coef: np.ndarray
+    depth: int
+    owners: int
+    features: int
+
+    @classmethod
+    def build(cls, forests: list[list[TreeArrays]]) -> StackedForests:
+        flat = [tree for room in forests for tree in room]
+        width = max(t.leaf_coef.shape[1] for t in flat)
+        parts: dict[str, list[np.ndarray]] = {k: [] for k in ("l", "r", "f", "t", "root", "o")}
+        rows, coefs, nodes, leaves = [], [], 0, 0
+        for index, trees in enumerate(flat):
+            parts["l"].append(trees.left + nodes)
+            parts["r"].append(trees.right + nodes)
+            parts["f"].append(trees.feature)
+            parts["t"].append(trees.threshold)
+            parts["root"].append(trees.roots + nodes)
+            parts["o"].append(np.full(trees.trees, index))
+            rows.append(np.where(trees.leaf_index >= 0, trees.leaf_index + leaves, -1))
+            pad = np.zeros((trees.leaf_coef.shape[0], width))
+            pad[:, : trees.leaf_coef.shape[1]] = trees.leaf_coef
+            coefs.append(pad)
+            nodes += trees.left.size
+            leaves += trees.leaf_coef.shape[0]
+        return cls(
+            left=np.concatenate(parts["l"]),
+            right=np.concatenate(parts["r"]),
+            feature=np.concatenate(parts["f"]),
+            threshold=np.concatenate(parts["t"]),
+            roots=np.concatenate(parts["root"]),
+            owner=np.concatenate(parts["o"]),
+            leaf_row=np.concatenate(rows),
+            leaf_coef=np.concatenate(coefs),
+            depth=max(t.depth for t in flat),
+            owners=len(flat),
+            features=int(np.max(np.concatenate(parts["f"]))) + 1,
+        )
+
+    def mean_coef(self, x_d: list[np.ndarray]) -> np.ndarray:
+        """(owners, P) tree-averaged leaf coefficients, ``x_d[o]`` the features of owner o."""
+        if len(x_d) != self.owners:
+            raise ValueError(f"need features of {self.owners} owners, got {len(x_d)}")
+        width = max(self.features, max(x.size for x in x_d))
+        x = np.zeros((self.owners, width))
+        for o, values in enumerate(x_d):
+            x[o, : values.size] = values
+        # The trees compare in float32, as scikit-learn does (see TreeArrays.leaves).
+        x = x.astype(np.float32).astype(np.float64)
+        node = self.roots.copy()
+        sample = x[self.owner]
+        trees = np.arange(node.size)
+        for _ in range(self.depth):
+            go_left = sample[trees, self.feature[node]] <= self.threshold[node]
+            node = np.where(go_left, self.left[node], self.right[node])
+        coef = self.leaf_coef[self.leaf_row[node]]
+        counts = np.bincount(self.owner, minlength=self.owners)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        return np.add.reduceat(coef, starts, axis=0) / counts[:, None]
 
 
 def _has_neighbours(model: DynamicsModel) -> tuple[np.ndarray, np.ndarray]:
