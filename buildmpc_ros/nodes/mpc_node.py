@@ -5,15 +5,17 @@ train``; checked against the building's rooms and control step) and, at every co
 instant t, once it has the room states, the per-room energy of the step that ended, the
 forecast and the weather of t (or ``mpc.input_timeout_s`` of wall time has passed), solves the
 MPC problem (stage cost u R u + λ ε, soft comfort bounds from the schedule, 0 ≤ u ≤ 1):
-a QP with OSQP for ARMAX/RF, a convex problem with exact gradients for the ICNN. It publishes
+a QP for ARMAX/RF (DAQP on the condensed form for small problems, PIQP on the sparse form
+for large ones), a convex problem with exact gradients for the ICNN. It publishes
 the first duty cycles on ``/control/duty_cycles`` and the plan on ``/mpc/plan``. When the
 solver fails, hits ``mpc.time_limit_s``, the inputs are stale or missing, or the model does not
 fit, it publishes the hysteresis law on the latest measurement instead, flagged as fallback;
 it logs once at the onset and once at recovery. Without a heat meter sample (no RoomEnergy)
-it keeps the last metered mode; without a fresh forecast it holds the last one (stale, so it
-falls back). Once its clock runs, inputs stamped more than a control step ahead of it, or
-older than the history it keeps, are dropped (logged): its inputs must be stamped on its own
-clock (sim time from ``/clock``, or wall time on hardware).
+it keeps the last metered mode; before the first one it has none, and its decision is a
+flagged fallback (valves closed) rather than a silent "off"; without a fresh forecast it holds
+the last one (stale, so it falls back). Once its clock runs, inputs stamped more than a
+control step ahead of it, or older than the history it keeps, are dropped (logged): its inputs
+must be stamped on its own clock (sim time from ``/clock``, or wall time on hardware).
 
 Faults (``faults.scenario_file``, starts in hours from ``faults.run_start``): it plays
 ``solver_time_limit`` (the solver gets the fault's time limit inside the window).

@@ -1,4 +1,8 @@
-"""MPC with an affine prediction (ARMAX, random forest with linear leaves, oracle) as a QP.
+"""MPC with an affine prediction as a QP, solved with OSQP (ADMM).
+
+The controller solves these problems with :class:`~buildmpc_ros.core.mpc.solvers.MpcQpSolver`
+(exact active-set and interior-point solvers, chosen by size); this OSQP solver stays for the
+comparison in the benchmark and for users who ask for OSQP.
 
 Formulation
 -----------

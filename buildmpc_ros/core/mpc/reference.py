@@ -1,7 +1,7 @@
 """CVXOPT reference solver of the affine MPC problem (the paper's QP solver).
 
 Used as the high-accuracy reference in the tests and as the paper's solver in the benchmark;
-the controller itself uses :class:`buildmpc_ros.core.mpc.qp.AffineMpcSolver` (OSQP).
+the controller itself uses :class:`buildmpc_ros.core.mpc.solvers.MpcQpSolver` (DAQP, PIQP).
 
 The formulation here is deliberately *not* the condensed one of ``qp.py``: it keeps the
 predicted temperatures as variables, written as deviations ``z = y - offset_c`` from the
