@@ -153,6 +153,8 @@ def real_instants():
             reason = report.get("fallback_reason", "")
             assert not report.get("fallback") or "history needs" in reason or "mode" in reason
         assert sum(bool(report.get("fallback")) for report in result.decisions) <= 3
+        # the first instant comes before any energy estimate: flagged, valves closed
+        assert "mode unknown" in result.decisions[0]["fallback_reason"]
         cases[input_weight] = seen
     return cases
 

@@ -48,7 +48,6 @@ import time
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
 from buildmpc_ros.core.models.base import (
     DynamicsModel,
@@ -325,6 +324,8 @@ class ArmaxModel(DynamicsModel):
     def _stable_qp(self, x: np.ndarray, y: np.ndarray, ar: np.ndarray, bound: float) -> np.ndarray:
         """min ||X θ - y||²/(2M) (+ α ||θ||₁) s.t. θ >= lb, sum(θ_AR) <= bound, in unit-RMS
         column scaling."""
+        import scipy.sparse as sp  # fitting only, as osqp below
+
         m, p = x.shape
         scale = _column_scale(x)
         xs = x / scale

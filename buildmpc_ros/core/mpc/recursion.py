@@ -17,9 +17,12 @@ condenses it when the dense form is the faster one (small problems).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # scipy is imported where sparse matrices are built: small problems need none
+    import scipy.sparse as sp
 
 import numpy as np
-import scipy.sparse as sp
 
 from buildmpc_ros.core.mpc.problem import MpcProblem
 from buildmpc_ros.core.types import AffinePrediction
@@ -72,7 +75,7 @@ class RecursivePrediction:
             )
         if self.input_gain.shape[1:] != (r,):
             raise ValueError(f"input_gain must be (M, {r}), got {self.input_gain.shape}")
-        if not sp.issparse(self.neighbours):  # small buildings: kept dense, cheaper
+        if not _is_sparse(self.neighbours):  # small buildings: kept dense, cheaper
             self.neighbours = np.asarray(self.neighbours, dtype=float)
         if self.neighbours.shape != (r, r):
             raise ValueError(f"neighbours must be ({r}, {r}), got {self.neighbours.shape}")
@@ -100,10 +103,12 @@ class RecursivePrediction:
         )
 
     def _dense_or_data(self) -> np.ndarray:
-        return self.neighbours.data if sp.issparse(self.neighbours) else self.neighbours
+        return self.neighbours.data if _is_sparse(self.neighbours) else self.neighbours
 
     def state_matrices(self) -> list[sp.csr_matrix]:
         """``A_l`` (R, R), l = 1..L, sparse."""
+        import scipy.sparse as sp
+
         w = sp.csr_matrix(self.neighbours)
         return [
             (sp.diags(own) + sp.diags(cross) @ w).tocsr()
@@ -133,7 +138,7 @@ class RecursivePrediction:
         """(N, R, R): ``[d][i, m]`` = deviation of room i ``d`` steps after a unit duty of
         room m (the recursion is time invariant, so that is all of the condensed gain)."""
         n, r = self.free_c.shape
-        w = self.neighbours.toarray() if sp.issparse(self.neighbours) else self.neighbours
+        w = self.neighbours.toarray() if _is_sparse(self.neighbours) else self.neighbours
         state = [
             np.diag(own) + cross[:, None] * w
             for own, cross in zip(self.own_gain, self.neighbour_gain, strict=True)
@@ -154,6 +159,10 @@ class RecursivePrediction:
         delay = np.arange(n)[:, None] - np.arange(n)[None, :]  # k - j
         gain = response[np.maximum(delay, 0)] * (delay >= 0)[:, :, None, None]  # (k, j, i, m)
         return AffinePrediction(offset_c=self.free_c.copy(), gain_c=gain.transpose(0, 2, 1, 3))
+
+
+def _is_sparse(matrix: object) -> bool:
+    return hasattr(matrix, "tocsr")
 
 
 def random_recursion_problem(
@@ -194,6 +203,8 @@ def random_recursion_problem(
     -------
     RecursivePrediction, MpcProblem
     """
+    import scipy.sparse as sp
+
     from buildmpc_ros.core.mpc.problem import MpcWeights
 
     n, r = int(horizon), int(rooms)

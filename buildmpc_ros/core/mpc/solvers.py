@@ -36,7 +36,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
 from buildmpc_ros.core.mpc.problem import (
     STATUS_FAILED,
@@ -153,6 +152,8 @@ def _piqp(qp: QpData, warm_x: np.ndarray | None, time_left_s: float) -> _Attempt
         p = np.diag(qp.p_diag)
         a_eq, g = (qp.a[:eq] if eq else None), qp.a[eq:]
     else:
+        import scipy.sparse as sp
+
         solver = piqp.SparseSolver()
         a = sp.csc_matrix(qp.a)
         p = sp.diags(qp.p_diag, format="csc")
@@ -183,6 +184,7 @@ def _piqp(qp: QpData, warm_x: np.ndarray | None, time_left_s: float) -> _Attempt
 
 def _clarabel(qp: QpData, warm_x: np.ndarray | None, time_left_s: float) -> _Attempt:
     import clarabel
+    import scipy.sparse as sp
 
     a = sp.csc_matrix(qp.a)
     eq = qp.equality_rows

@@ -24,9 +24,12 @@ var_lower <= x <= var_upper`` that every solver adapter of :mod:`.solvers` reads
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # scipy is imported where sparse matrices are built: small problems need none
+    import scipy.sparse as sp
 
 import numpy as np
-import scipy.sparse as sp
 
 from buildmpc_ros.core.mpc.problem import MpcProblem, MpcWeights
 from buildmpc_ros.core.mpc.recursion import RecursivePrediction
@@ -98,6 +101,8 @@ def _variable_bounds(n: int, problem: MpcProblem, blocks: int) -> tuple[np.ndarr
 
 def sparse_qp(prediction: RecursivePrediction, problem: MpcProblem, weights: MpcWeights) -> QpData:
     """The sparse QP of the module documentation (``3 N·R`` variables)."""
+    import scipy.sparse as sp
+
     n, r = prediction.horizon, prediction.rooms
     nr = n * r
     eye = sp.identity(nr, format="csr")
