@@ -54,8 +54,10 @@ from buildmpc_ros.core.types import AffinePrediction
 
 __all__ = ["DENSE_MAX_DUTIES", "FEASIBILITY_TOL", "MpcQpSolver", "QpResult", "solve_qp"]
 
-#: Largest N·R solved in condensed form (see the measurements in the module of the benchmark:
-#: DAQP's dense work grows as (N·R)^3, PIQP's sparse work about linearly).
+#: Largest N·R solved in condensed form. DAQP's dense work grows about as (N·R)^3, PIQP's sparse
+#: work about linearly: on random 3-room problems (cold starts, a loaded 2-core machine) DAQP
+#: took 2-8 ms at N·R = 36 against PIQP's 20-50 ms, both ~20 ms at 96, and 70 ms against
+#: 13-25 ms at 144.
 DENSE_MAX_DUTIES = 96
 #: Largest violation of a row or bound of the scaled QP (K, unit duty) a solver may leave.
 FEASIBILITY_TOL = 1e-6
