@@ -48,9 +48,6 @@ import time
 from typing import Any
 
 import numpy as np
-import osqp
-import scipy.optimize
-import scipy.sparse as sp
 
 from buildmpc_ros.core.models.base import (
     DynamicsModel,
@@ -65,6 +62,7 @@ from buildmpc_ros.core.models.features import (
     one_hot_solar,
     window_starts,
 )
+from buildmpc_ros.core.mpc.recursion import RecursivePrediction
 from buildmpc_ros.core.types import AffinePrediction, Dataset, Forecast
 
 FIT_METHODS = ("nnls", "lstsq", "lasso")
@@ -294,6 +292,8 @@ class ArmaxModel(DynamicsModel):
 
     def _solve(self, x: np.ndarray, y: np.ndarray, ar: np.ndarray) -> np.ndarray:
         if self.fit_method == "nnls":
+            import scipy.optimize  # fitting only: a controller process never loads it
+
             theta, _ = scipy.optimize.nnls(x, y, maxiter=50 * x.shape[1])
         elif self.fit_method == "lstsq":
             theta = np.linalg.lstsq(x, y, rcond=None)[0]
@@ -324,6 +324,8 @@ class ArmaxModel(DynamicsModel):
     def _stable_qp(self, x: np.ndarray, y: np.ndarray, ar: np.ndarray, bound: float) -> np.ndarray:
         """min ||X θ - y||²/(2M) (+ α ||θ||₁) s.t. θ >= lb, sum(θ_AR) <= bound, in unit-RMS
         column scaling."""
+        import scipy.sparse as sp  # fitting only, as osqp below
+
         m, p = x.shape
         scale = _column_scale(x)
         xs = x / scale
@@ -339,6 +341,8 @@ class ArmaxModel(DynamicsModel):
         )
         lo = np.concatenate([lower, [-np.inf]])
         hi = np.concatenate([np.full(p, np.inf), [bound]])
+        import osqp  # fitting only: a controller process never loads it
+
         solver = osqp.OSQP()
         solver.setup(
             P=sp.triu(sp.csc_matrix(hessian), format="csc"),
@@ -408,28 +412,28 @@ class ArmaxModel(DynamicsModel):
         """Exact affine map ``temperature = offset + gain · duty`` of :meth:`predict`.
 
         The offset is the prediction with all planned duties zero; the gains follow from the
-        same recursion applied to the sensitivities (no finite differences).
+        recursion of :meth:`recursion` applied to the sensitivities (no finite differences).
+        """
+        return self.recursion(history, forecast).to_affine()
+
+    def recursion(self, history: Dataset, forecast: Forecast) -> RecursivePrediction:
+        """:meth:`predict` as a sparse linear recursion in the duty cycles.
+
+        ``z[j] = sum_l A_l z[j-l] + sum_l b_l u[j-l]`` for the deviation ``z`` from the free
+        response, with ``A_l = diag(a_l) + diag(c_l) W`` (own lag, neighbour mean ``W``) for
+        l = 1..δ+1 and ``b_l`` the input coefficient of lag l times the duty's gain.
         """
         timeline = self.timeline(history, forecast)
-        n, r, p = forecast.horizon, self.rooms, timeline.past
-        offset = self._predict_timeline(timeline, np.zeros((1, n, r)))[0]
+        n, r = forecast.horizon, self.rooms
+        free = self._predict_timeline(timeline, np.zeros((1, n, r)))[0]
         coef = self._split()
-        weights = timeline.neighbour_weights
-        gain_per_duty = timeline.future_gain[0]  # (R,)
-        # sens[m] = d temperature(instant m - P) / d duty, shape (R, N, R).
-        sens = np.zeros((p + 1 + n, r, n, r))
-        rooms = np.arange(r)
-        for j in range(n):
-            value = np.zeros((r, n, r))
-            for lag in range(self.delta + 1):
-                s = sens[p + j - lag]
-                value += coef["a"][:, lag, None, None] * s
-                value += coef["c"][:, lag, None, None] * np.einsum("im,mkn->ikn", weights, s)
-                step = j - lag
-                if step >= 0:
-                    value[rooms, step, rooms] += coef["b"][:, lag] * gain_per_duty
-            sens[p + j + 1] = value
-        return AffinePrediction(offset_c=offset, gain_c=sens[p + 1 :])
+        return RecursivePrediction(
+            free_c=free,
+            own_gain=coef["a"].T,
+            neighbour_gain=coef["c"].T,
+            neighbours=timeline.neighbour_weights,
+            input_gain=coef["b"].T * timeline.future_gain[0][None, :],
+        )
 
     # ------------------------------------------------------------------ analysis
     def coefficient_table(self) -> list[tuple[str, str, int, float]]:

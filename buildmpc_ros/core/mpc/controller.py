@@ -10,7 +10,9 @@ flagged with a reason, so the plant is never left without a sensible command:
 - any exception raised by the predictor or the solver;
 - a prediction that does not match the rooms or the horizon;
 - a solver status other than ``"optimal"`` / ``"inaccurate"`` (``"failed"``,
-  ``"time_limit"``) or a non-finite plan.
+  ``"time_limit"``) or a non-finite plan;
+- a mode that is only the caller's start-up default (``mode_known=False``: no heat meter
+  sample yet), so that such a decision is never silent.
 
 The fallback law is the building's hysteresis controller on the latest measurement, with the
 comfort bound at the end of the first step as the switching point and ``band_k`` as the width:
@@ -42,7 +44,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from buildmpc_ros.core.mpc.problem import MpcProblem, MpcSolution, MpcWeights
-from buildmpc_ros.core.mpc.qp import AffineMpcSolver
+from buildmpc_ros.core.mpc.recursion import RecursivePrediction
+from buildmpc_ros.core.mpc.solvers import MpcQpSolver
 from buildmpc_ros.core.types import (
     MODE_COOLING,
     MODE_HEATING,
@@ -242,9 +245,11 @@ class MpcController:
         The R rooms, in the order of every per-room array.
     config : ControllerConfig
     predictor : callable
-        ``predictor(history, forecast)`` -> :class:`AffinePrediction` (solved as a QP with
-        OSQP) or a torch function ``duty (N, R) -> temperature (N, R)`` convex in the duty
-        (solved with :class:`ConvexMpcSolver`). ``history`` and ``forecast`` are passed
+        ``predictor(history, forecast)`` -> :class:`AffinePrediction` or
+        :class:`~buildmpc_ros.core.mpc.recursion.RecursivePrediction` (solved as a QP by
+        :class:`~buildmpc_ros.core.mpc.solvers.MpcQpSolver`) or a torch function
+        ``duty (N, R) -> temperature (N, R)`` convex in the duty (solved with
+        :class:`ConvexMpcSolver`). ``history`` and ``forecast`` are passed
         through untouched.
     affine_solver, convex_solver : optional
         Solvers to use instead of the default ones (objects with
@@ -287,7 +292,7 @@ class MpcController:
 
     def _affine(self) -> _Solver:
         if self._affine_solver is None:
-            self._affine_solver = AffineMpcSolver(
+            self._affine_solver = MpcQpSolver(
                 self.config.horizon,
                 self.rooms,
                 self.config.weights,
@@ -316,6 +321,8 @@ class MpcController:
         problem: MpcProblem,
         mode: int,
         inputs: ControlInputs | None = None,
+        *,
+        mode_known: bool = True,
     ) -> ControlDecision:
         """Compute the duty cycles for the step starting at ``now_s``.
 
@@ -337,6 +344,10 @@ class MpcController:
             Latest temperatures and the times of the inputs. When omitted they are read
             from ``history`` (``time_s[-1]``, ``temperature_c[-1]``) and ``forecast``
             (``time_s[0]``); if that is impossible the step falls back.
+        mode_known : bool
+            False when ``mode`` is only the caller's start-up default (no heat meter sample
+            yet): the step then returns the fallback for that mode, flagged, instead of a
+            silent decision.
 
         Returns
         -------
@@ -356,6 +367,13 @@ class MpcController:
         if mode != self._fallback_mode:
             self._fallback_on = None
             self._fallback_mode = mode
+        if not mode_known:
+            temperature = np.full(r, np.nan)
+            if inputs is not None and inputs.temperature_c.shape == (r,):
+                temperature = inputs.temperature_c
+            return self._fallback(
+                temperature, problem, mode, "mode unknown: no heat meter sample yet", None
+            )
         if mode == MODE_OFF:
             return self._normal(np.zeros(r), None, mode)
 
@@ -379,7 +397,7 @@ class MpcController:
 
         solution: MpcSolution | None = None
         try:
-            if isinstance(prediction, AffinePrediction):
+            if isinstance(prediction, (AffinePrediction, RecursivePrediction)):
                 if (prediction.horizon, prediction.rooms) != (n, r):
                     return self._fallback(
                         temperature,

@@ -18,7 +18,8 @@ from buildmpc_ros.core.config import LoopConfig
 from buildmpc_ros.core.history import DatasetBuilder
 from buildmpc_ros.core.mpc.controller import ControlDecision, ControllerConfig, MpcController
 from buildmpc_ros.core.mpc.problem import MpcProblem, MpcWeights
-from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, Forecast
+from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, MODE_OFF, Forecast
+from buildmpc_ros.core.units import DAY_S
 
 
 @dataclass(frozen=True)
@@ -48,12 +49,41 @@ class MpcSettings:
         return cls(**{k: float(v) for k, v in params.items() if k in known})
 
 
+# Comfort bounds by (schedule, season) and exact instant. ``ComfortSchedule.bounds`` is
+# elementwise but converts time zones through pandas (milliseconds per call), so on a miss the
+# bounds of the next two days on the control grid are computed at once.
+_BOUNDS: dict[tuple[Any, int], dict[float, tuple[float, float]]] = {}
+_BOUNDS_MAX = 100_000
+_BOUNDS_AHEAD_S = 2 * DAY_S
+
+
+def _comfort_bounds(
+    config: LoopConfig, ends_s: np.ndarray, season: int
+) -> tuple[np.ndarray, np.ndarray]:
+    cache = _BOUNDS.setdefault((config.comfort, season), {})
+    keys = ends_s.tolist()
+    if any(t not in cache for t in keys):
+        if len(cache) > _BOUNDS_MAX:
+            cache.clear()
+        count = max(int(_BOUNDS_AHEAD_S // config.step_s), len(keys))
+        query = ends_s[0] + config.step_s * np.arange(count)
+        query = np.unique(np.concatenate([ends_s, query]))
+        lower, upper = config.comfort.bounds(query, season)
+        values = zip(
+            np.asarray(lower, float).tolist(), np.asarray(upper, float).tolist(), strict=True
+        )
+        cache.update(zip(query.tolist(), values, strict=True))
+    lower = np.array([cache[t][0] for t in keys])
+    upper = np.array([cache[t][1] for t in keys])
+    return lower, upper
+
+
 def comfort_problem(config: LoopConfig, time_s: float, mode: int) -> MpcProblem:
     """Comfort bounds at the end of each horizon step from ``time_s`` (N, R)."""
     n, rooms = config.horizon_steps, len(config.room_names)
     ends = time_s + config.step_s * (np.arange(n) + 1.0)
     season = mode if mode in (MODE_HEATING, MODE_COOLING) else MODE_HEATING
-    lower, upper = config.comfort.bounds(ends, season)
+    lower, upper = _comfort_bounds(config, ends, season)
     return MpcProblem(
         lower_c=np.repeat(np.asarray(lower, float)[:, None], rooms, 1),
         upper_c=np.repeat(np.asarray(upper, float)[:, None], rooms, 1),
@@ -77,6 +107,25 @@ def forecast_at(
         supply_c=float(supply_c),
         mode=int(mode),
     )
+
+
+def mode_is_metered(recent: Any, mode: int) -> bool:
+    """Whether ``mode`` comes from the heat meter rather than from the start-up default.
+
+    Before the first per-room energy estimate (RoomEnergy) the caller has no metered mode and
+    passes "off"; the history then holds no energy, supply or metered mode. The node and the
+    core loop both decide through this rule, so they flag the same instants.
+    """
+    if mode != MODE_OFF:
+        return True
+    try:
+        return bool(
+            np.any(np.isfinite(recent.energy_j))
+            or np.any(np.isfinite(recent.supply_c))
+            or np.any(np.asarray(recent.mode) != MODE_OFF)
+        )
+    except AttributeError:
+        return True
 
 
 def make_controller(config: LoopConfig, settings: MpcSettings, predictor: Any) -> MpcController:
@@ -128,6 +177,10 @@ class MpcPolicy:
         return int(self.model.lags_required)
 
     def predict(self, history: Any, forecast: Forecast) -> Any:
+        # A model that keeps its recursion (ARMAX) hands it over: the solver condenses it
+        # for small problems and keeps the sparse form for large ones.
+        if hasattr(self.model, "recursion"):
+            return self.model.recursion(history, forecast)
         if self.model.is_affine:
             return self.model.affine(history, forecast)
         timeline = self.model.timeline(history, forecast)
@@ -139,7 +192,9 @@ class MpcPolicy:
         """Decide the duty cycles for the step starting at ``time_s``."""
         recent = history.dataset(until_s=time_s, rows=self.history_rows)
         problem = comfort_problem(self.config, time_s, mode)
-        decision = self.controller.step(time_s, recent, forecast, problem, mode)
+        decision = self.controller.step(
+            time_s, recent, forecast, problem, mode, mode_known=mode_is_metered(recent, mode)
+        )
         self.last_decision, self.last_problem = decision, problem
         return decision
 
