@@ -16,10 +16,10 @@ import math
 import zoneinfo
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from datetime import datetime
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, MODE_NAMES
 from buildmpc_ros.core.units import DAY_S, HOUR_S
@@ -110,10 +110,30 @@ def local_hour(
     if utc_offset_h is not None:
         offset_s = np.full(flat.shape, float(utc_offset_h) * HOUR_S)
     else:
-        utc = pd.to_datetime(flat, unit="s", utc=True)
-        local = utc.tz_convert(timezone)
-        offset_s = (local.tz_localize(None) - utc.tz_localize(None)).total_seconds().to_numpy()
+        offset_s = utc_offsets_s(flat, timezone)
     return (np.mod(flat + offset_s, DAY_S) / HOUR_S).reshape(time.shape)
+
+
+#: Time-zone offsets change only at whole quarter hours (UTC), so one look-up per quarter
+#: hour gives every instant's offset.
+_OFFSET_GRANULE_S = 900.0
+
+
+def utc_offsets_s(time_s: np.ndarray, timezone: str) -> np.ndarray:
+    """Offset of local time east of UTC, s, at each UNIX instant of the 1-D ``time_s``.
+
+    From the IANA database through :mod:`zoneinfo` (the standard library: a controller needs
+    no pandas for its comfort bounds).
+    """
+    zone = zoneinfo.ZoneInfo(timezone)
+    granules, inverse = np.unique(np.floor(time_s / _OFFSET_GRANULE_S), return_inverse=True)
+    offsets = np.array(
+        [
+            datetime.fromtimestamp(g * _OFFSET_GRANULE_S, tz=zone).utcoffset().total_seconds()
+            for g in granules
+        ]
+    )
+    return offsets[inverse.reshape(-1)]
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING
 from buildmpc_ros.core.units import DAY_S, HOUR_S
@@ -519,6 +518,10 @@ def daily_aggregate(
         raise ValueError(f"values must have shape ({time.shape[0]},) or ({time.shape[0]}, R)")
     if how not in ("mean", "sum"):
         raise ValueError(f"how must be 'mean' or 'sum', got {how!r}")
+    # Imported here: the nodes import this module (through the fault checks), and a running
+    # controller should not carry pandas for a report-side function.
+    import pandas as pd
+
     local = pd.to_datetime(time, unit="s", utc=True).tz_convert(timezone)
     # Local midnights as UTC nanoseconds: an integer key that groups exactly.
     days_ns = local.normalize().as_unit("ns").asi8

@@ -183,8 +183,8 @@ class MpcPolicy:
             return self.model.recursion(history, forecast)
         if self.model.is_affine:
             return self.model.affine(history, forecast)
-        timeline = self.model.timeline(history, forecast)
-        return lambda duty: self.model.predict_timeline_torch(timeline, duty)
+        # ICNN: the network in NumPy with its exact Jacobian (callable on tensors too).
+        return self.model.plan_model(self.model.timeline(history, forecast))
 
     def step(
         self, time_s: float, history: DatasetBuilder, forecast: Forecast, mode: int
