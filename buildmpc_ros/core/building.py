@@ -1,205 +1,251 @@
-"""Typed, validated description of a building: rooms, walls, hydronic supply, sensors.
+"""Typed, validated description of a building: constructions, rooms, surfaces, windows, supply.
 
 The nested-dict form (:meth:`BuildingConfig.from_dict` / :meth:`BuildingConfig.to_dict`) is
-what a ROS 2 parameter YAML file holds: its leaves are str, float, int, bool or lists of those,
-rooms, windows and walls are keyed by name (ROS 2 parameters cannot hold lists of mappings).
-Validation errors name the parameter path and the allowed range, e.g.
+what a ROS 2 parameter YAML file holds: its leaves are str, float, int, bool or lists of those;
+constructions, rooms, surfaces, windows and walls are keyed by name (ROS 2 parameters cannot
+hold lists of mappings), the layers of a construction are parallel lists from outside to
+inside. Validation errors name the parameter path and the allowed range, e.g.
 ``rooms.bedroom_1.design_mass_flow_kg_s must be > 0, got -0.1``.
 
-Thermal model of a room (see :mod:`buildmpc_ros.core.plant`): an air node (air and furniture),
-a thermal-mass node (walls, floor, ceiling surfaces) and the ceiling panel. The envelope
-(``exterior_conductance_w_k``, infiltration, the wall to the neighbouring unit) and the
-internal walls couple to the air node.
+A building is described physically, nothing is a lumped capacity typed by hand:
+
+- ``constructions``: layers (thickness, conductivity, density, specific heat) and the solar
+  absorptance and emissivity of both faces (:mod:`buildmpc_ros.core.constructions`);
+- each room's ``surfaces``: construction, area, orientation, tilt and boundary of the outer
+  face (``outside`` air and sun, ``ground`` at ``ground_temperature_c``, ``adjacent_unit``
+  at ``adjacent_unit_temperature_c``, ``adiabatic`` a symmetry plane);
+- ``walls``: internal walls between two rooms (``room_a`` on the construction's outer face);
+- ``windows``: U, SHGC and normal solar transmittance of the glazing, panes (for the angle
+  dependence), frame fraction, blinds and their rule;
+- infiltration, internal gains with their convective share, furniture, ceiling panels.
+
+:mod:`buildmpc_ros.core.plant` turns it into the thermal network.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from importlib import resources
 from typing import Any
 
 import numpy as np
 
-RHO_CP_AIR_J_M3K = 1.2 * 1005.0
-"""Volumetric heat capacity of room air, J/(m³ K)."""
+from buildmpc_ros.core.constructions import Construction, Layer
+from buildmpc_ros.core.params import (
+    _check,
+    _fraction,
+    _hour,
+    _non_negative,
+    _numbers,
+    _positive,
+    _read_fields,
+    _Spec,
+    _validate_fields,
+)
 
 MODE_POLICIES = ("auto", "heating", "cooling")
+BOUNDARIES = ("outside", "ground", "adjacent_unit", "adiabatic")
 
-_REQUIRED = object()
-
-
-@dataclass(frozen=True)
-class _Spec:
-    """How one scalar parameter is read and checked."""
-
-    kind: type  # float, int, str or bool
-    low: float | None = None
-    high: float | None = None
-    low_open: bool = False  # True: value must be > low (else >= low)
-    high_open: bool = False
-    default: Any = _REQUIRED
-    choices: tuple[str, ...] | None = None
+AIR_CP_J_KGK = 1006.0
+"""Specific heat of dry air, J/(kg K)."""
 
 
-def _describe(spec: _Spec) -> str:
-    parts = []
-    if spec.low is not None:
-        parts.append(f"{'>' if spec.low_open else '>='} {spec.low:g}")
-    if spec.high is not None:
-        parts.append(f"{'<' if spec.high_open else '<='} {spec.high:g}")
-    return " and ".join(parts)
+def air_heat_capacity_j_m3k(altitude_m: float, temperature_c: float = 20.0) -> float:
+    """ρ c_p of air at the site's standard-atmosphere pressure, J/(m³ K).
+
+    p = 101 325 (1 - 2.25577e-5 z)^5.25588 Pa (ISO 2533), ρ = p / (287.05 T).
+    """
+    pressure = 101325.0 * (1.0 - 2.25577e-5 * altitude_m) ** 5.25588
+    return pressure / (287.05 * (temperature_c + 273.15)) * AIR_CP_J_KGK
 
 
-def _check(path: str, value: Any, spec: _Spec) -> Any:
-    """Convert and range-check ``value``; raise ValueError naming ``path``."""
-    if spec.kind is bool:
-        if not isinstance(value, bool):
-            raise ValueError(f"{path} must be a bool, got {value!r}")
-        return value
-    if spec.kind is str:
-        if not isinstance(value, str):
-            raise ValueError(f"{path} must be a string, got {value!r}")
-        if spec.choices is not None and value not in spec.choices:
-            raise ValueError(f"{path} must be one of {list(spec.choices)}, got {value!r}")
-        return value
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"{path} must be a number, got {value!r}")
-    if spec.kind is int:
-        if isinstance(value, float) and not value.is_integer():
-            raise ValueError(f"{path} must be an integer, got {value!r}")
-        value = int(value)
-    else:
-        value = float(value)
-        if not math.isfinite(value):
-            raise ValueError(f"{path} must be finite, got {value!r}")
-    too_low = spec.low is not None and (value <= spec.low if spec.low_open else value < spec.low)
-    too_high = spec.high is not None and (
-        value >= spec.high if spec.high_open else value > spec.high
+RHO_CP_AIR_J_M3K = air_heat_capacity_j_m3k(0.0)
+"""Volumetric heat capacity of room air at sea level and 20 °C, J/(m³ K)."""
+
+_LAYER_LISTS = {
+    "thickness_m": _Spec(float, 0.0, 5.0, low_open=True),
+    "conductivity_w_mk": _Spec(float, 0.0, 500.0, low_open=True),
+    "density_kg_m3": _Spec(float, 0.0, 20000.0),
+    "specific_heat_j_kgk": _Spec(float, 0.0, 10000.0),
+}
+_CONSTRUCTION_SPECS = {
+    "outside_absorptance": _fraction(0.6),
+    "inside_absorptance": _fraction(0.6),
+    "outside_emissivity": _fraction(0.9),
+    "inside_emissivity": _fraction(0.9),
+    "source": _Spec(str, default=""),
+}
+
+
+def construction_from_dict(name: str, d: Any) -> Construction:
+    """A :class:`Construction` from its nested-dict form (parallel layer lists)."""
+    path = f"constructions.{name}"
+    nested = ("layer_names", *_LAYER_LISTS)
+    values = _read_fields(path, d, _CONSTRUCTION_SPECS, nested=nested)
+    values.pop("source")
+    lists = {}
+    for key, spec in _LAYER_LISTS.items():
+        if key not in d:
+            raise ValueError(f"missing parameter {path}.{key}")
+        lists[key] = _numbers(f"{path}.{key}", d[key], spec)
+    names = d.get("layer_names", [f"layer_{i}" for i in range(len(lists["thickness_m"]))])
+    if isinstance(names, str) or not isinstance(names, list | tuple):
+        raise ValueError(f"{path}.layer_names must be a list of strings, got {names!r}")
+    sizes = {len(v) for v in lists.values()} | {len(names)}
+    if len(sizes) != 1:
+        raise ValueError(f"{path}: the layer lists must have equal lengths, got {sorted(sizes)}")
+    layers = tuple(
+        Layer(str(n), *(lists[key][i] for key in _LAYER_LISTS)) for i, n in enumerate(names)
     )
-    if too_low or too_high:
-        raise ValueError(f"{path} must be {_describe(spec)}, got {value!r}")
-    return value
+    return Construction(name=name, layers=layers, **values)
 
 
-def _read_fields(path: str, data: Any, specs: dict[str, _Spec], nested: tuple[str, ...] = ()):
-    """Read the scalar fields ``specs`` of mapping ``data``; ``nested`` keys are left alone."""
-    if not isinstance(data, dict):
-        raise ValueError(f"{path or 'building'} must be a mapping, got {type(data).__name__}")
-    unknown = sorted(set(data) - set(specs) - set(nested))
-    if unknown:
-        where = f"{path}." if path else ""
-        raise ValueError(f"unknown parameter {where}{unknown[0]} (allowed: {sorted(specs)})")
-    out = {}
-    for key, spec in specs.items():
-        full = f"{path}.{key}" if path else key
-        if key not in data:
-            if spec.default is _REQUIRED:
-                raise ValueError(f"missing parameter {full}")
-            out[key] = spec.default
-            continue
-        out[key] = _check(full, data[key], spec)
+def construction_to_dict(c: Construction) -> dict:
+    out: dict[str, Any] = {"layer_names": [layer.name for layer in c.layers]}
+    for key in _LAYER_LISTS:
+        out[key] = [getattr(layer, key) for layer in c.layers]
+    for key in ("outside_absorptance", "inside_absorptance", "outside_emissivity"):
+        out[key] = getattr(c, key)
+    out["inside_emissivity"] = c.inside_emissivity
     return out
 
 
-def _validate_fields(obj: Any, path: str, specs: dict[str, _Spec]) -> None:
-    """Check the spec'd fields of a constructed object (direct construction, not from a dict)."""
-    for key, spec in specs.items():
-        value = _check(f"{path}.{key}" if path else key, getattr(obj, key), spec)
-        object.__setattr__(obj, key, value)
+@dataclass(frozen=True)
+class Surface:
+    """An opaque element of a room: construction, area, orientation and outer boundary.
 
+    Attributes
+    ----------
+    construction : str
+        Key of the building's ``constructions``; its outer face faces ``boundary``.
+    area_m2 : float
+        Net area (without windows), m².
+    orientation_deg : float
+        Azimuth of the outward normal, degrees from north clockwise.
+    tilt_deg : float
+        Tilt of the outward normal from the zenith: 0 roof, 90 wall, 180 floor.
+    boundary : str
+        One of :data:`BOUNDARIES`.
+    """
 
-def _positive(default: Any = _REQUIRED) -> _Spec:
-    return _Spec(float, 0.0, low_open=True, default=default)
+    construction: str
+    area_m2: float
+    orientation_deg: float = 0.0
+    tilt_deg: float = 90.0
+    boundary: str = "outside"
+    name: str = "surface"
 
+    SPECS = {
+        "construction": _Spec(str),
+        "area_m2": _positive(),
+        "orientation_deg": _Spec(float, 0.0, 360.0, high_open=True, default=0.0),
+        "tilt_deg": _Spec(float, 0.0, 180.0, default=90.0),
+        "boundary": _Spec(str, default="outside", choices=BOUNDARIES),
+    }
 
-def _non_negative(default: Any = _REQUIRED) -> _Spec:
-    return _Spec(float, 0.0, default=default)
+    def __post_init__(self) -> None:
+        _validate_fields(self, f"surfaces.{self.name}", self.SPECS)
 
-
-def _fraction(default: Any = _REQUIRED) -> _Spec:
-    return _Spec(float, 0.0, 1.0, default=default)
-
-
-def _hour(default: Any = _REQUIRED) -> _Spec:
-    return _Spec(float, 0.0, 24.0, default=default)
+    def to_dict(self) -> dict:
+        return {key: getattr(self, key) for key in self.SPECS}
 
 
 @dataclass(frozen=True)
 class Window:
-    """A vertical window.
+    """A window in an outer wall or roof.
 
     Attributes
     ----------
     area_m2 : float
-        Window area including the frame, m².
-    orientation_deg : float
-        Azimuth the window faces, degrees from north clockwise (0 = N, 90 = E, 180 = S).
-    g_value : float
-        Total solar energy transmittance of the whole window (glazing times glass fraction,
-        with any fixed shading), 0..1.
-    name : str
-        Key of the window in its room's ``windows`` mapping.
+        Area including the frame, m².
+    orientation_deg, tilt_deg : float
+        Azimuth (from north clockwise) and tilt (from the zenith, 90 vertical) of its normal.
+    u_w_m2k : float
+        Thermal transmittance of the whole window with its surface resistances, W/(m² K).
+    shgc : float
+        Solar heat gain coefficient (g) of the glazing at normal incidence, 0..1.
+    transmittance : float
+        Direct solar transmittance of the glazing at normal incidence (≤ shgc): the part
+        that enters as short-wave radiation; ``shgc - transmittance`` is absorbed in the panes
+        and flows in from the inner pane.
+    panes : int
+        Number of panes, for the angle dependence
+        (:func:`~buildmpc_ros.core.irradiance.glazing_iam`).
+    frame_fraction : float
+        Share of the area that is frame (opaque to the sun), 0..1.
+    blind_factor : float
+        Multiplier on the solar gains with the blind closed (1: no blind), e.g. the shading
+        factor F_c of external venetian blinds, 0..1.
+    blind_close_above_w_m2 : float
+        The blind closes in the warm season (see ``BuildingConfig.blinds_season_above_c``)
+        while the irradiance on the window exceeds this, W/m².
     """
 
     area_m2: float
     orientation_deg: float
-    g_value: float
+    u_w_m2k: float
+    shgc: float
+    transmittance: float
+    tilt_deg: float = 90.0
+    panes: int = 2
+    frame_fraction: float = 0.0
+    blind_factor: float = 1.0
+    blind_close_above_w_m2: float = 150.0
     name: str = "window"
 
     SPECS = {
         "area_m2": _non_negative(),
         "orientation_deg": _Spec(float, 0.0, 360.0, high_open=True),
-        "g_value": _fraction(),
+        "tilt_deg": _Spec(float, 0.0, 180.0, default=90.0),
+        "u_w_m2k": _Spec(float, 0.0, 10.0, low_open=True),
+        "shgc": _fraction(),
+        "transmittance": _fraction(),
+        "panes": _Spec(int, 1, 4, default=2),
+        "frame_fraction": _fraction(0.0),
+        "blind_factor": _fraction(1.0),
+        "blind_close_above_w_m2": _non_negative(150.0),
     }
 
     def __post_init__(self) -> None:
-        _validate_fields(self, f"windows.{self.name}", self.SPECS)
+        path = f"windows.{self.name}"
+        _validate_fields(self, path, self.SPECS)
+        if self.transmittance > self.shgc:
+            raise ValueError(
+                f"{path}.transmittance ({self.transmittance}) must be <= shgc ({self.shgc})"
+            )
 
     def to_dict(self) -> dict:
-        return {
-            "area_m2": self.area_m2,
-            "orientation_deg": self.orientation_deg,
-            "g_value": self.g_value,
-        }
+        return {key: getattr(self, key) for key in self.SPECS}
 
 
 @dataclass(frozen=True)
 class Room:
-    """A thermal zone: air node, thermal mass, ceiling panel, envelope, gains.
+    """A thermal zone: air, surfaces, windows, ceiling panel, gains.
 
     Attributes
     ----------
     name : str
-    floor_area_m2 : float
-        Floor area, m².
-    ceiling_height_m : float
-        Clear height, m (room volume = floor area x height, for infiltration).
-    air_capacity_j_k : float
-        Heat capacity of the air node (air, furniture, light contents), J/K.
-    mass_capacity_j_k : float
-        Heat capacity of the thermal mass node (inner layers of walls, floor), J/K.
-    air_mass_conductance_w_k : float
-        Surface heat transfer between the air and the mass node, W/K.
-    exterior_conductance_w_k : float
-        Transmission through exterior walls and windows to ambient air, W/K.
-    adjacent_unit_conductance_w_k : float
-        Transmission to the neighbouring apartment, W/K.
+    floor_area_m2, ceiling_height_m : float
+        Floor area (m²) and clear height (m); the air volume is their product.
     infiltration_ach : float
         Air changes per hour with outdoor air (infiltration and ventilation), 1/h.
+    surfaces : tuple of Surface
+        Opaque elements other than the internal walls of ``BuildingConfig.walls``.
     windows : tuple of Window
+    furniture_capacity_j_m2k : float
+        Heat capacity of furniture and contents lumped with the air, per m² of floor; the
+        default 10 kJ/(m² K) is ISO 52016-1:2017 Table B.17.
     panel_capacity_j_k : float
         Heat capacity of the ceiling panel with its water, J/K.
     panel_room_conductance_w_k : float
         Heat transfer from the panel to the room, W/K; ``panel_air_fraction`` of it to the air
-        node (convection), the rest to the mass node (radiation onto the room surfaces).
+        (convection), the rest by radiation to the room surfaces.
     panel_air_fraction : float
-        Convective share of the panel's heat transfer, 0..1.
     panel_water_ua_w_k : float
         Heat transfer between the flowing water and the panel, UA, W/K.
     design_mass_flow_kg_s : float
         Water mass flow through the panel when the valve is open, kg/s.
     occupants : int
-        People in the room while occupied.
     occupant_gain_w : float
         Sensible heat per occupant, W.
     occupied_from_h, occupied_to_h : float
@@ -208,19 +254,16 @@ class Room:
     appliance_gain_w : float
         Continuous internal gain of appliances and lighting, W.
     internal_air_fraction : float
-        Convective share of internal gains (to the air node), 0..1.
+        Convective share of the internal gains, the rest is radiated to the surfaces.
     solar_air_fraction : float
-        Share of the solar gain absorbed by the air node (furniture), the rest by the mass.
+        Share of the transmitted solar gain that heats the air directly (furniture, light
+        contents); ISO 52016-1 Table B.17: 0.1.
     """
 
     name: str
     floor_area_m2: float
-    air_capacity_j_k: float
-    mass_capacity_j_k: float
-    air_mass_conductance_w_k: float
-    exterior_conductance_w_k: float
-    adjacent_unit_conductance_w_k: float
     infiltration_ach: float
+    surfaces: tuple[Surface, ...]
     windows: tuple[Window, ...]
     panel_capacity_j_k: float
     panel_room_conductance_w_k: float
@@ -234,19 +277,16 @@ class Room:
     ceiling_height_m: float = 2.6
     panel_air_fraction: float = 0.3
     internal_air_fraction: float = 0.5
-    solar_air_fraction: float = 0.3
+    solar_air_fraction: float = 0.1
+    furniture_capacity_j_m2k: float = 10e3
 
     SPECS = {
         "floor_area_m2": _positive(),
         "ceiling_height_m": _positive(2.6),
-        "air_capacity_j_k": _positive(),
-        "mass_capacity_j_k": _positive(),
-        "air_mass_conductance_w_k": _positive(),
-        "exterior_conductance_w_k": _non_negative(),
-        "adjacent_unit_conductance_w_k": _non_negative(0.0),
         "infiltration_ach": _Spec(float, 0.0, 20.0),
+        "furniture_capacity_j_m2k": _non_negative(10e3),
         "panel_capacity_j_k": _positive(),
-        "panel_room_conductance_w_k": _positive(),
+        "panel_room_conductance_w_k": _non_negative(),
         "panel_air_fraction": _fraction(0.3),
         "panel_water_ua_w_k": _positive(),
         "design_mass_flow_kg_s": _Spec(float, 0.0, 10.0, low_open=True),
@@ -256,7 +296,7 @@ class Room:
         "occupied_to_h": _hour(0.0),
         "appliance_gain_w": _non_negative(0.0),
         "internal_air_fraction": _fraction(0.5),
-        "solar_air_fraction": _fraction(0.3),
+        "solar_air_fraction": _fraction(0.1),
     }
 
     def __post_init__(self) -> None:
@@ -264,28 +304,25 @@ class Room:
             raise ValueError(f"room names must be non-empty strings, got {self.name!r}")
         path = f"rooms.{self.name}"
         _validate_fields(self, path, self.SPECS)
-        windows = tuple(self.windows)
-        for window in windows:
-            if not isinstance(window, Window):
-                raise ValueError(f"{path}.windows must hold Window objects, got {window!r}")
-        keys = [w.name for w in windows]
-        if len(set(keys)) != len(keys):
-            raise ValueError(f"{path}.windows: window names must be unique, got {keys}")
-        object.__setattr__(self, "windows", windows)
+        for key, kind in (("surfaces", Surface), ("windows", Window)):
+            items = tuple(getattr(self, key))
+            for item in items:
+                if not isinstance(item, kind):
+                    raise ValueError(
+                        f"{path}.{key} must hold {kind.__name__} objects, got {item!r}"
+                    )
+            names = [item.name for item in items]
+            if len(set(names)) != len(names):
+                raise ValueError(f"{path}.{key}: names must be unique, got {names}")
+            object.__setattr__(self, key, items)
 
     @property
     def volume_m3(self) -> float:
         return self.floor_area_m2 * self.ceiling_height_m
 
-    @property
-    def infiltration_conductance_w_k(self) -> float:
+    def infiltration_conductance_w_k(self, altitude_m: float = 0.0) -> float:
         """Heat carried by the outdoor air exchange, ρ c_p V n / 3600, W/K."""
-        return RHO_CP_AIR_J_M3K * self.volume_m3 * self.infiltration_ach / 3600.0
-
-    @property
-    def ambient_conductance_w_k(self) -> float:
-        """Exterior transmission plus infiltration, W/K."""
-        return self.exterior_conductance_w_k + self.infiltration_conductance_w_k
+        return air_heat_capacity_j_m3k(altitude_m) * self.volume_m3 * self.infiltration_ach / 3600.0
 
     @property
     def window_area_m2(self) -> float:
@@ -293,23 +330,26 @@ class Room:
 
     def to_dict(self) -> dict:
         out: dict[str, Any] = {key: getattr(self, key) for key in self.SPECS}
+        out["surfaces"] = {s.name: s.to_dict() for s in self.surfaces}
         out["windows"] = {w.name: w.to_dict() for w in self.windows}
         return out
 
 
 @dataclass(frozen=True)
 class Wall:
-    """An internal wall between two rooms, conductance in W/K (air node to air node)."""
+    """An internal wall between two rooms; the construction's outer face is on ``room_a``."""
 
     room_a: str
     room_b: str
-    conductance_w_k: float
+    construction: str
+    area_m2: float
     name: str = ""
 
     SPECS = {
         "room_a": _Spec(str),
         "room_b": _Spec(str),
-        "conductance_w_k": _non_negative(),
+        "construction": _Spec(str),
+        "area_m2": _positive(),
     }
 
     def __post_init__(self) -> None:
@@ -320,11 +360,7 @@ class Wall:
         return self.name or f"{self.room_a}_{self.room_b}"
 
     def to_dict(self) -> dict:
-        return {
-            "room_a": self.room_a,
-            "room_b": self.room_b,
-            "conductance_w_k": self.conductance_w_k,
-        }
+        return {key: getattr(self, key) for key in self.SPECS}
 
 
 @dataclass(frozen=True)
@@ -428,6 +464,18 @@ class BuildingConfig:
         Relative standard deviation of an hourly random factor on the internal gains (0: the
         schedule exactly); drawn from ``internal_gain_seed``, independent of sensor noise.
     internal_gain_seed : int
+    constructions : tuple of Construction
+        Referenced by name from the surfaces and walls.
+    ground_temperature_c : float
+        Temperature beyond surfaces with boundary ``ground``, °C.
+    ground_reflectance : float
+        Albedo of the ground for the ground-reflected irradiance, 0..1.
+    blinds_season_above_c : float
+        Blinds (windows with ``blind_factor`` < 1) close while the running mean ambient
+        temperature over ``mode_running_mean_h`` exceeds this and the irradiance on the
+        window exceeds its ``blind_close_above_w_m2``, °C.
+    weather_file : str
+        Weather file (EPW, TMY3 or PVGIS) of the site; empty: the packaged PVGIS typical year.
     """
 
     name: str
@@ -449,6 +497,11 @@ class BuildingConfig:
     schedule_utc_offset_h: float = 1.0
     internal_gain_variation: float = 0.0
     internal_gain_seed: int = 0
+    constructions: tuple[Construction, ...] = ()
+    ground_temperature_c: float = 10.0
+    ground_reflectance: float = 0.2
+    blinds_season_above_c: float = 18.0
+    weather_file: str = ""
 
     SPECS = {
         "name": _Spec(str),
@@ -467,12 +520,34 @@ class BuildingConfig:
         "schedule_utc_offset_h": _Spec(float, -14.0, 14.0, default=1.0),
         "internal_gain_variation": _Spec(float, 0.0, 2.0, default=0.0),
         "internal_gain_seed": _Spec(int, 0, 2**63 - 1, default=0),
+        "ground_temperature_c": _Spec(float, -30.0, 40.0, default=10.0),
+        "ground_reflectance": _fraction(0.2),
+        "blinds_season_above_c": _Spec(float, -30.0, 50.0, default=18.0),
+        "weather_file": _Spec(str, default=""),
     }
 
     def __post_init__(self) -> None:
         _validate_fields(self, "", self.SPECS)
         object.__setattr__(self, "rooms", tuple(self.rooms))
         object.__setattr__(self, "walls", tuple(self.walls))
+        object.__setattr__(self, "constructions", tuple(self.constructions))
+        known = [c.name for c in self.constructions]
+        for c in self.constructions:
+            if not isinstance(c, Construction):
+                raise ValueError(f"constructions must hold Construction objects, got {c!r}")
+        for room in self.rooms if all(isinstance(r, Room) for r in self.rooms) else ():
+            for surface in room.surfaces:
+                if surface.construction not in known:
+                    raise ValueError(
+                        f"rooms.{room.name}.surfaces.{surface.name}.construction names unknown "
+                        f"construction {surface.construction!r}; constructions are {known}"
+                    )
+        for wall in self.walls if all(isinstance(w, Wall) for w in self.walls) else ():
+            if wall.construction not in known:
+                raise ValueError(
+                    f"walls.{wall.key}.construction names unknown construction "
+                    f"{wall.construction!r}; constructions are {known}"
+                )
         for room in self.rooms:
             if not isinstance(room, Room):
                 raise ValueError(f"rooms must hold Room objects, got {room!r}")
@@ -540,7 +615,13 @@ class BuildingConfig:
             an unknown or missing parameter, an empty room list, duplicate names or a wall
             naming an unknown room.
         """
-        top = _read_fields("", d, cls.SPECS, nested=("rooms", "walls", "supply"))
+        top = _read_fields("", d, cls.SPECS, nested=("rooms", "walls", "supply", "constructions"))
+        constructions_d = d.get("constructions", {}) or {}
+        if not isinstance(constructions_d, dict):
+            raise ValueError("constructions must be a mapping of name to layers")
+        constructions = tuple(
+            construction_from_dict(str(name), spec) for name, spec in constructions_d.items()
+        )
         rooms_d = d.get("rooms")
         if not isinstance(rooms_d, dict) or not rooms_d:
             raise ValueError("rooms must be a non-empty mapping of room name to room parameters")
@@ -553,7 +634,15 @@ class BuildingConfig:
             values = _read_fields(f"walls.{key}", spec, Wall.SPECS)
             walls.append(Wall(name=str(key), **values))
         supply = SupplyConfig.from_dict(d.get("supply", {}) or {})
-        return cls(rooms=rooms, walls=tuple(walls), supply=supply, **top)
+        return cls(
+            rooms=rooms, walls=tuple(walls), supply=supply, constructions=constructions, **top
+        )
+
+    def construction(self, name: str) -> Construction:
+        for c in self.constructions:
+            if c.name == name:
+                return c
+        raise ValueError(f"unknown construction {name!r}")
 
     def to_dict(self) -> dict:
         """The nested-dict form (leaves are str, float, int, bool or lists of those)."""
@@ -561,6 +650,7 @@ class BuildingConfig:
         out["rooms"] = {room.name: room.to_dict() for room in self.rooms}
         out["walls"] = {wall.key: wall.to_dict() for wall in self.walls}
         out["supply"] = self.supply.to_dict()
+        out["constructions"] = {c.name: construction_to_dict(c) for c in self.constructions}
         return out
 
 
@@ -568,117 +658,59 @@ def _room_from_dict(name: Any, d: Any) -> Room:
     if not isinstance(name, str) or not name:
         raise ValueError(f"room names must be non-empty strings, got {name!r}")
     path = f"rooms.{name}"
-    values = _read_fields(path, d, Room.SPECS, nested=("windows",))
-    windows_d = d.get("windows", {}) or {}
-    if not isinstance(windows_d, dict):
-        raise ValueError(f"{path}.windows must be a mapping of window name to window parameters")
-    windows = tuple(
-        Window(name=str(key), **_read_fields(f"{path}.windows.{key}", spec, Window.SPECS))
-        for key, spec in windows_d.items()
-    )
-    return Room(name=name, windows=windows, **values)
+    values = _read_fields(path, d, Room.SPECS, nested=("surfaces", "windows"))
+    parts = {}
+    for key, kind in (("surfaces", Surface), ("windows", Window)):
+        items = d.get(key, {}) or {}
+        if not isinstance(items, dict):
+            raise ValueError(f"{path}.{key} must be a mapping of name to parameters")
+        parts[key] = tuple(
+            kind(name=str(k), **_read_fields(f"{path}.{key}.{k}", spec, kind.SPECS))
+            for k, spec in items.items()
+        )
+    return Room(name=name, **parts, **values)
+
+
+DEFAULT_BUILDING_FILE = "umar_like_apartment.yaml"
+
+
+def load_building(path) -> BuildingConfig:
+    """Read a building YAML file (the ``building`` section of a params file, or the file's
+    top level), with the one-line errors of :meth:`BuildingConfig.from_dict`."""
+    from pathlib import Path
+
+    import yaml
+
+    path = Path(path)
+    try:
+        document = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if isinstance(document, dict) and "building" in document:
+        document = document["building"]
+    try:
+        return BuildingConfig.from_dict(document)
+    except ValueError as exc:
+        raise ValueError(f"{path.name}: {exc}") from None
 
 
 def default_building() -> BuildingConfig:
-    """An apartment like the paper's UMAR unit: two bedrooms of identical plan and a living area.
+    """The apartment like the paper's UMAR unit (package data ``data/buildings``).
 
-    ``bedroom_1`` has an exterior wall and a window; ``bedroom_2`` has the same window but its
-    side wall borders another apartment; ``living`` (living room and kitchen) has large
-    south-east windows. Lightweight timber construction, radiant ceiling panels on on/off
-    valves, a heating curve for the supply and cooling at 16 °C. The values are engineering
-    estimates:
-
-    - envelope: windows U ≈ 1.1 W/(m² K) (triple glazing, frames included), opaque walls
-      U ≈ 0.2 W/(m² K) plus thermal bridges, infiltration 0.4 air changes per hour;
-    - air node: air plus furniture, about four times the air's own capacity; thermal mass:
-      light timber construction, 60 kJ/(m² K) of floor area (below the 80 of the "very
-      light" class of ISO 13790: the suspended ceiling panels screen the slab); air-to-mass
-      surface coupling ≈ 9 W/(m² K) on about 2.2 times the floor area;
-    - ceiling panels on 40 % of the ceiling: 12 kJ/(m² K) (metal plus water), panel-to-room
-      heat transfer 8 W/(m² K), water-to-panel 25 W/(m² K), design flows 0.05 kg/s
-      (bedrooms, 6 m² of panel) and 0.13 kg/s (living, 16 m²);
-    - windows: 3 m² per bedroom, 12 m² in the living area, all facing south-east (135°);
-      g = 0.2 for the whole window: glazing g ≈ 0.5 on ~75 % glass, times ~0.55 for the
-      curtains and blinds in their typical use over the year;
-    - gains: 80 W per person, bedrooms occupied 22:00-07:00, living 18:00-22:00 (local time
-      UTC+1), small continuous appliance loads (fridge and stand-by in the kitchen).
+    Two bedrooms of identical plan and a living/kitchen area with large south-east windows,
+    light timber construction, radiant ceiling panels on on/off valves; the file documents
+    every construction and its source.
     """
-    height = 2.6
+    resource = resources.files("buildmpc_ros").joinpath("data", "buildings", DEFAULT_BUILDING_FILE)
+    with resources.as_file(resource) as path:
+        return _cached_building(str(path))
 
-    def bedroom(name: str, exterior_w_k: float, adjacent_w_k: float) -> Room:
-        floor = 15.0
-        panel = 0.4 * floor
-        return Room(
-            name=name,
-            floor_area_m2=floor,
-            ceiling_height_m=height,
-            air_capacity_j_k=190e3,  # 4 x the air's 47 kJ/K
-            mass_capacity_j_k=60e3 * floor,
-            air_mass_conductance_w_k=300.0,
-            exterior_conductance_w_k=exterior_w_k,
-            adjacent_unit_conductance_w_k=adjacent_w_k,
-            infiltration_ach=0.4,
-            windows=(Window(3.0, 135.0, 0.2, "south_east"),),
-            panel_capacity_j_k=12e3 * panel,
-            panel_room_conductance_w_k=8.0 * panel,
-            panel_air_fraction=0.3,
-            panel_water_ua_w_k=25.0 * panel,
-            design_mass_flow_kg_s=0.05,
-            occupants=1,
-            occupant_gain_w=80.0,
-            occupied_from_h=22.0,
-            occupied_to_h=7.0,
-            appliance_gain_w=10.0,
-        )
 
-    living_floor = 40.0
-    living_panel = 0.4 * living_floor
-    living = Room(
-        name="living",
-        floor_area_m2=living_floor,
-        ceiling_height_m=height,
-        air_capacity_j_k=500e3,  # 4 x the air's 125 kJ/K
-        mass_capacity_j_k=60e3 * living_floor,
-        air_mass_conductance_w_k=800.0,
-        # 12 m² of windows at 1.1, 15 m² of wall at 0.2, 2 W/K of thermal bridges
-        exterior_conductance_w_k=18.2,
-        adjacent_unit_conductance_w_k=0.0,
-        infiltration_ach=0.4,
-        windows=(Window(12.0, 135.0, 0.2, "south_east"),),
-        panel_capacity_j_k=12e3 * living_panel,
-        panel_room_conductance_w_k=8.0 * living_panel,
-        panel_air_fraction=0.3,
-        panel_water_ua_w_k=25.0 * living_panel,
-        design_mass_flow_kg_s=0.13,
-        occupants=2,
-        occupant_gain_w=80.0,
-        occupied_from_h=18.0,
-        occupied_to_h=22.0,
-        appliance_gain_w=60.0,
-    )
-    rooms = (
-        # 3 m² window at 1.1, 10 m² of exterior wall at 0.2, 1 W/K of thermal bridges
-        bedroom("bedroom_1", exterior_w_k=6.3, adjacent_w_k=0.0),
-        # the side wall (10 m² at 0.3) borders the neighbouring unit: only the window and a
-        # little wall face outdoors
-        bedroom("bedroom_2", exterior_w_k=3.8, adjacent_w_k=3.0),
-        living,
-    )
-    walls = (
-        # insulated timber partitions, U ≈ 0.6 W/(m² K): 10 m² between the bedrooms,
-        # 12 m² (with the door) between each bedroom and the living area
-        Wall("bedroom_1", "bedroom_2", 6.0, "bedroom_1_bedroom_2"),
-        Wall("bedroom_1", "living", 7.2, "bedroom_1_living"),
-        Wall("bedroom_2", "living", 7.2, "bedroom_2_living"),
-    )
-    return BuildingConfig(
-        name="umar_like_apartment",
-        latitude_deg=45.0,
-        longitude_deg=8.0,
-        altitude_m=250.0,
-        rooms=rooms,
-        walls=walls,
-        adjacent_unit_temperature_c=21.0,
-        supply=SupplyConfig(),
-        mode_policy="auto",
-    )
+_BUILDINGS: dict[str, BuildingConfig] = {}
+
+
+def _cached_building(path: str) -> BuildingConfig:
+    # The configuration is immutable: parse the packaged file once per process.
+    if path not in _BUILDINGS:
+        _BUILDINGS[path] = load_building(path)
+    return _BUILDINGS[path]

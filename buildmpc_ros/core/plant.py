@@ -1,26 +1,17 @@
-"""The simulated building: a multi-zone linear thermal network with hydronic ceiling panels.
+"""The simulated building: a multi-zone thermal network with hydronic ceiling panels.
 
-Each room has three temperature states, the air node ``T_a``, the thermal mass ``T_m`` and the
-ceiling panel ``T_p``. Heat flows (W):
+The network (:mod:`buildmpc_ros.core.network`) is built from the building's constructions
+layer by layer, its surfaces, windows, internal walls and ceiling panels; the solar inputs
+come from pvlib plane-of-array irradiance on every window and outer surface
+(:mod:`buildmpc_ros.core.irradiance`), precomputed per weather sample. With the valve states
+fixed over a raw step the network is linear, ``x' = A(b) x + B(b) w``; it is discretised
+exactly with the matrix exponential and augmented with the integrals of each heat flow
+category per room, so the energies over a step are exact too: the change of stored energy
+Σ C T equals the sum of the integrated flows to rounding error.
 
-- air <-> mass (``air_mass_conductance_w_k``);
-- air <-> ambient through the envelope and infiltration ρ c_p V n/3600 (category ``ambient``);
-- air <-> the neighbouring apartment (``adjacent_unit``);
-- air <-> air of the rooms sharing a wall (``walls``);
-- solar gains through the windows (:func:`~buildmpc_ros.core.solar.window_gain_w`), split
-  between air and mass (``solar``);
-- internal gains of occupants and appliances on a daily schedule (``internal``);
-- panel <-> air and panel <-> mass (``panel_room_conductance_w_k`` split by
-  ``panel_air_fraction``);
-- the water: with room i's valve open, the supply water flows through the panel at its design
-  mass flow and delivers, by the effectiveness-NTU relation of a panel at uniform temperature,
-  ``Q_i = ṁ_i c_w (1 - exp(-UA_i / (ṁ_i c_w))) (T_sup - T_p,i)`` (``hydronic``).
-
-With the valve states fixed over a raw step the network is linear, ``x' = A(b) x + B(b) w``
-with ``w = [T_amb, T_sup, T_adjacent, Q_sol (R), Q_int (R)]`` held over the step. It is
-discretised exactly with the matrix exponential and augmented with the integrals of each heat
-flow category per room, so the energies over a step are exact too: the change of stored
-energy Σ C T equals the sum of the integrated flows to rounding error.
+The water: with room i's valve open, the supply water flows through the panel at its design
+mass flow and delivers, by the effectiveness-NTU relation of a panel at uniform temperature,
+``Q_i = ṁ_i c_w (1 - exp(-UA_i / (ṁ_i c_w))) (T_sup - T_p,i)`` (``hydronic``).
 """
 
 from __future__ import annotations
@@ -28,38 +19,42 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
 from buildmpc_ros.core.building import BuildingConfig
-from buildmpc_ros.core.solar import sun_position, window_gain_w
+from buildmpc_ros.core.network import (
+    FLOW_NAMES,
+    HYDRONIC,
+    W_ADJ,
+    W_AMB,
+    W_GND,
+    W_SUP,
+    WATER_CP_J_KGK,
+    SolarInputs,
+    ThermalNetwork,
+    hydronic_conductance_w_k,
+    panel_effectiveness,
+    zoh,
+)
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, AffinePrediction, Forecast
+from buildmpc_ros.core.units import DAY_S, HOUR_S
 from buildmpc_ros.core.weather import WeatherSeries
 
-WATER_CP_J_KGK = 4186.0
-"""Specific heat capacity of the loop water, J/(kg K)."""
+__all__ = [
+    "FLOW_NAMES",
+    "WATER_CP_J_KGK",
+    "PlantStep",
+    "ThermalNetwork",
+    "ThermalPlant",
+    "hydronic_conductance_w_k",
+    "internal_gains_w",
+    "panel_effectiveness",
+]
 
-FLOW_NAMES = ("ambient", "adjacent_unit", "walls", "solar", "internal", "hydronic")
-"""Heat-flow categories integrated per room (``PlantStep.energy_flows_j`` keys)."""
-_HYDRONIC = FLOW_NAMES.index("hydronic")
-
-# Disturbance input vector w = [T_amb, T_sup, T_adj, Q_sol (R), Q_int (R)].
-_W_AMB, _W_SUP, _W_ADJ, _W_ROOM = 0, 1, 2, 3
+_HYDRONIC = HYDRONIC
+_SOLAR = FLOW_NAMES.index("solar")
 
 # Nodes of the Gauss-Legendre rule on [0, 1] used to average the duty sensitivities.
 _GL_POINTS = 8
-
-
-def panel_effectiveness(building: BuildingConfig) -> np.ndarray:
-    """Effectiveness ε = 1 - exp(-UA / (ṁ c_w)) of each room's panel, shape (R,)."""
-    flow_cap = np.array([r.design_mass_flow_kg_s * WATER_CP_J_KGK for r in building.rooms])
-    ua = np.array([r.panel_water_ua_w_k for r in building.rooms])
-    return 1.0 - np.exp(-ua / flow_cap)
-
-
-def hydronic_conductance_w_k(building: BuildingConfig) -> np.ndarray:
-    """ṁ c_w ε of each room with its valve open, W/K, shape (R,): Q = this x (T_sup - T_p)."""
-    flow_cap = np.array([r.design_mass_flow_kg_s * WATER_CP_J_KGK for r in building.rooms])
-    return flow_cap * panel_effectiveness(building)
 
 
 def internal_gains_w(building: BuildingConfig, time_s: np.ndarray) -> np.ndarray:
@@ -78,7 +73,7 @@ def internal_gains_w(building: BuildingConfig, time_s: np.ndarray) -> np.ndarray
         time = UTC + ``schedule_utc_offset_h``).
     """
     time_s = np.asarray(time_s, dtype=float).reshape(-1)
-    hour = np.mod(time_s / 3600.0 + building.schedule_utc_offset_h, 24.0)
+    hour = np.mod(time_s / HOUR_S + building.schedule_utc_offset_h, 24.0)
     out = np.empty((time_s.size, len(building.rooms)))
     for i, room in enumerate(building.rooms):
         start, end = room.occupied_from_h, room.occupied_to_h
@@ -88,172 +83,6 @@ def internal_gains_w(building: BuildingConfig, time_s: np.ndarray) -> np.ndarray
             occupied = (hour >= start) | (hour < end)
         out[:, i] = room.appliance_gain_w + room.occupants * room.occupant_gain_w * occupied
     return out
-
-
-def solar_gains_w(
-    building: BuildingConfig,
-    ghi_w_m2: np.ndarray,
-    elevation_deg: np.ndarray,
-    azimuth_deg: np.ndarray,
-) -> np.ndarray:
-    """Solar gains through each room's windows.
-
-    Parameters
-    ----------
-    building : BuildingConfig
-    ghi_w_m2, elevation_deg, azimuth_deg : arrays of one broadcast shape S
-        Global horizontal irradiance (W/m²) and sun position (degrees).
-
-    Returns
-    -------
-    array of shape S + (R,), W
-    """
-    ghi, elev, azi = np.broadcast_arrays(
-        np.asarray(ghi_w_m2, float),
-        np.asarray(elevation_deg, float),
-        np.asarray(azimuth_deg, float),
-    )
-    out = np.zeros(ghi.shape + (len(building.rooms),))
-    for i, room in enumerate(building.rooms):
-        for window in room.windows:
-            out[..., i] += window_gain_w(
-                window.area_m2, window.orientation_deg, window.g_value, ghi, elev, azi
-            )
-    return out
-
-
-class ThermalNetwork:
-    """The continuous-time linear model of a building and its exact discretisation.
-
-    States ``x = [T_a (R), T_m (R), T_p (R)]`` in °C, disturbance inputs ``w`` (see the module
-    docstring), valve openings ``u`` per room (0 closed, 1 open at the design flow; a fraction
-    scales the flow term ``u ṁ c ε (T_sup - T_p)`` linearly).
-    """
-
-    def __init__(self, building: BuildingConfig) -> None:
-        self.building = building
-        R = len(building.rooms)
-        self.rooms = R
-        self.n_x = 3 * R
-        self.n_w = 3 + 2 * R
-        self.n_f = len(FLOW_NAMES) * R
-        rooms = building.rooms
-        index = {name: i for i, name in enumerate(building.room_names)}
-        self.capacity_j_k = np.concatenate(
-            [
-                [r.air_capacity_j_k for r in rooms],
-                [r.mass_capacity_j_k for r in rooms],
-                [r.panel_capacity_j_k for r in rooms],
-            ]
-        )
-        self.hydronic_w_k = hydronic_conductance_w_k(building)
-        self.mass_flow_kg_s = np.array(building.design_mass_flows_kg_s)
-        # Node heat balances: power into the nodes = G x + H w (without the water).
-        G = np.zeros((self.n_x, self.n_x))
-        H = np.zeros((self.n_x, self.n_w))
-        # Flow integrators: flow (category c, room i) = Fx x + Fw w, row c * R + i.
-        Fx = np.zeros((self.n_f, self.n_x))
-        Fw = np.zeros((self.n_f, self.n_w))
-        row = {name: k * R for k, name in enumerate(FLOW_NAMES)}
-        for i, r in enumerate(rooms):
-            a, m, p = i, R + i, 2 * R + i
-            sol, occ = _W_ROOM + i, _W_ROOM + R + i
-            h_amb, h_adj = r.ambient_conductance_w_k, r.adjacent_unit_conductance_w_k
-            g_pa = r.panel_air_fraction * r.panel_room_conductance_w_k
-            g_pm = r.panel_room_conductance_w_k - g_pa
-            G[a, a] -= h_amb + h_adj + r.air_mass_conductance_w_k + g_pa
-            G[a, m] += r.air_mass_conductance_w_k
-            G[a, p] += g_pa
-            H[a, _W_AMB] += h_amb
-            H[a, _W_ADJ] += h_adj
-            H[a, sol] += r.solar_air_fraction
-            H[a, occ] += r.internal_air_fraction
-            G[m, m] -= r.air_mass_conductance_w_k + g_pm
-            G[m, a] += r.air_mass_conductance_w_k
-            G[m, p] += g_pm
-            H[m, sol] += 1.0 - r.solar_air_fraction
-            H[m, occ] += 1.0 - r.internal_air_fraction
-            G[p, p] -= r.panel_room_conductance_w_k
-            G[p, a] += g_pa
-            G[p, m] += g_pm
-            Fx[row["ambient"] + i, a] -= h_amb
-            Fw[row["ambient"] + i, _W_AMB] += h_amb
-            Fx[row["adjacent_unit"] + i, a] -= h_adj
-            Fw[row["adjacent_unit"] + i, _W_ADJ] += h_adj
-            Fw[row["solar"] + i, sol] = 1.0
-            Fw[row["internal"] + i, occ] = 1.0
-        for wall in building.walls:
-            i, j = index[wall.room_a], index[wall.room_b]
-            for near, far in ((i, j), (j, i)):
-                G[near, near] -= wall.conductance_w_k
-                G[near, far] += wall.conductance_w_k
-                Fx[row["walls"] + near, near] -= wall.conductance_w_k
-                Fx[row["walls"] + near, far] += wall.conductance_w_k
-        self._G, self._H, self._Fx, self._Fw = G, H, Fx, Fw
-        self._hyd_row = row["hydronic"]
-        # Integrator rows are scaled to the magnitude of the state rows before the matrix
-        # exponential (its scaling and squaring follows the norm), and scaled back after.
-        self._flow_scale = float(np.max(self.capacity_j_k))
-
-    def continuous(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Return ``(A, B, Fx, Fw)``: ``x' = A x + B w``, flows ``= Fx x + Fw w``.
-
-        Parameters
-        ----------
-        u : (R,) array
-            Valve openings, 0..1.
-        """
-        u = np.asarray(u, dtype=float)
-        R = self.rooms
-        k = self.hydronic_w_k * u
-        G, H = self._G.copy(), self._H.copy()
-        Fx, Fw = self._Fx.copy(), self._Fw.copy()
-        panels = np.arange(2 * R, 3 * R)
-        G[panels, panels] -= k
-        H[panels, _W_SUP] += k
-        Fx[self._hyd_row + np.arange(R), panels] = -k
-        Fw[self._hyd_row + np.arange(R), _W_SUP] = k
-        inv_c = 1.0 / self.capacity_j_k
-        return inv_c[:, None] * G, inv_c[:, None] * H, Fx, Fw
-
-    def discrete(self, u: np.ndarray, step_s: float) -> np.ndarray:
-        """Exact zero-order-hold step matrix with flow integrals.
-
-        Returns
-        -------
-        (n_x + n_f, n_x + n_w) array
-            ``[x_next; energy_j] = M @ [x; w]``: next state (°C) and the heat (J) of each
-            flow category and room over the step, rows ``n_x + c * R + i``.
-        """
-        A, B, Fx, Fw = self.continuous(u)
-        nx, nf, nw = self.n_x, self.n_f, self.n_w
-        s = self._flow_scale
-        M = np.zeros((nx + nf + nw, nx + nf + nw))
-        M[:nx, :nx] = A
-        M[:nx, nx + nf :] = B
-        M[nx : nx + nf, :nx] = Fx / s
-        M[nx : nx + nf, nx + nf :] = Fw / s
-        E = expm(M * step_s)
-        out = np.empty((nx + nf, nx + nw))
-        out[:nx, :nx] = E[:nx, :nx]
-        out[:nx, nx:] = E[:nx, nx + nf :]
-        out[nx:, :nx] = E[nx : nx + nf, :nx] * s
-        out[nx:, nx:] = E[nx : nx + nf, nx + nf :] * s
-        return out
-
-    def state_step(self, u: np.ndarray, step_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Exact ZOH step without the integrators: ``x_next = Phi x + Gamma w``."""
-        A, B, _, _ = self.continuous(u)
-        return _zoh(A, B, step_s)
-
-
-def _zoh(A: np.ndarray, B: np.ndarray, step_s: float) -> tuple[np.ndarray, np.ndarray]:
-    nx, nw = B.shape
-    M = np.zeros((nx + nw, nx + nw))
-    M[:nx, :nx] = A
-    M[:nx, nx:] = B
-    E = expm(M * step_s)
-    return E[:nx, :nx], E[:nx, nx:]
 
 
 @dataclass(slots=True)
@@ -355,7 +184,13 @@ class ThermalPlant:
             raise ValueError(f"start_time_s must be finite, got {start_time_s}")
         self.building = building
         self.weather = weather
-        self.network = ThermalNetwork(building)
+        self.network = _network(building)
+        self._solar = SolarInputs(building, self.network.layout, weather)
+        layout = self.network.layout
+        columns = [layout.solar_columns(i) for i in range(self.network.rooms)]
+        self._solar_columns = np.concatenate(columns)
+        self._solar_repeat = np.array([c.size for c in columns])
+        self._pwm: dict[float, _PwmModel] = {}
         self.step_s = float(building.raw_step_s)
         self.start_time_s = float(start_time_s)
         # Separate streams: readings taken between steps do not shift the per-step noise.
@@ -363,7 +198,7 @@ class ThermalPlant:
         self._rng = np.random.default_rng(step_seed)
         self._reading_rng = np.random.default_rng(reading_seed)
         self._steps = 0
-        self._chunk_len = max(1, int(np.ceil(86400.0 / self.step_s)))
+        self._chunk_len = max(1, int(np.ceil(DAY_S / self.step_s)))
         self._matrices: dict[bytes, tuple[np.ndarray, float]] = {}
         self._buffer = np.empty(self.network.n_x + self.network.n_w)
         self._heating_j = 0.0
@@ -404,7 +239,7 @@ class ThermalPlant:
     @property
     def supply_c(self) -> float:
         """Supply temperature of the next step, °C."""
-        return float(self._chunk.w[self._steps - self._chunk.first, _W_SUP])
+        return float(self._chunk.w[self._steps - self._chunk.first, W_SUP])
 
     @property
     def solar_gain_factor(self) -> float | np.ndarray:
@@ -456,7 +291,8 @@ class ThermalPlant:
     def room_stored_energy_j(self) -> np.ndarray:
         """Σ C T over the nodes of each room, (R,) J."""
         R = self.network.rooms
-        return (self.network.capacity_j_k * self._x).reshape(3, R).sum(axis=0)
+        net = self.network
+        return np.bincount(net.owner, weights=net.capacity_j_k * self._x, minlength=R)
 
     # ----------------------------------------------------------------- stepping
     def step(self, valve_open: np.ndarray) -> PlantStep:
@@ -486,7 +322,9 @@ class ThermalPlant:
         factor = self._solar_gain_factor
         if not (isinstance(factor, float) and factor == 1.0):
             w = w.copy()
-            w[_W_ROOM : _W_ROOM + R] *= factor
+            w[self._solar_columns] *= (
+                np.repeat(factor, self._solar_repeat) if np.ndim(factor) else factor
+            )
         buf[nx:] = w
         out = matrix @ buf
         # The state and the flows are handed out as views: read-only keeps them intact.
@@ -497,6 +335,7 @@ class ThermalPlant:
             # The next step's inputs (and the mode/supply properties) need the next block.
             self._chunk = self._build_chunk(self._steps)
         energy = out[nx : nx + nf].reshape(len(FLOW_NAMES), R)
+        layout = self.network.layout
         total_w = float(out[nx + nf]) / self.step_s
         meter_w = total_w * (1.0 + self.building.meter_noise_fraction * float(chunk.meter_noise[k]))
         meter_j = meter_w * self.step_s
@@ -504,7 +343,7 @@ class ThermalPlant:
             self._heating_j += meter_j
         else:
             self._cooling_j -= meter_j
-        supply = float(w[_W_SUP])
+        supply = float(w[W_SUP])
         # With the water at rest the return sensor reads the mean panel temperature.
         ret = supply - total_w / (flow * WATER_CP_J_KGK) if flow > 0.0 else float(out[nx + nf + 1])
         air = out[:R]
@@ -525,10 +364,10 @@ class ThermalPlant:
             return_c=ret,
             mass_flow_kg_s=flow,
             mode=int(chunk.mode[k]),
-            ambient_c=float(w[_W_AMB]),
+            ambient_c=float(w[W_AMB]),
             ghi_w_m2=float(chunk.ghi[k]),
-            solar_gain_w=w[_W_ROOM : _W_ROOM + R],
-            internal_gain_w=w[_W_ROOM + R :],
+            solar_gain_w=energy[_SOLAR] / self.step_s,
+            internal_gain_w=w[layout.internal : layout.internal + R],
             energy_flows_j=dict(zip(FLOW_NAMES, energy, strict=True)),
         )
 
@@ -542,7 +381,7 @@ class ThermalPlant:
         R, nx = net.rooms, net.n_x
         core = net.discrete(valves.astype(float), self.step_s)
         hydronic = core[nx + _HYDRONIC * R : nx + (_HYDRONIC + 1) * R].sum(axis=0)
-        panels = core[2 * R : 3 * R].mean(axis=0)
+        panels = core[net.panel_index].mean(axis=0)
         return np.vstack([core, hydronic, panels]), float(net.mass_flow_kg_s @ valves)
 
     def _check_valves(self, valve_open: np.ndarray) -> np.ndarray:
@@ -574,7 +413,7 @@ class ThermalPlant:
         if b.mode_policy == "cooling":
             return MODE_COOLING
         mean = float(
-            self._running_mean(np.array([self.start_time_s]), b.mode_running_mean_h * 3600)[0]
+            self._running_mean(np.array([self.start_time_s]), b.mode_running_mean_h * HOUR_S)[0]
         )
         if mean > b.mode_cooling_above_c:
             return MODE_COOLING
@@ -588,7 +427,7 @@ class ThermalPlant:
         b = self.building
         if b.mode_policy != "auto":
             return np.full(starts.shape, self._mode, dtype=np.int64)
-        mean = self._running_mean(starts, b.mode_running_mean_h * 3600)
+        mean = self._running_mean(starts, b.mode_running_mean_h * HOUR_S)
         decision = np.where(
             mean > b.mode_cooling_above_c,
             MODE_COOLING,
@@ -609,21 +448,21 @@ class ThermalPlant:
         starts = self.start_time_s + (first + np.arange(n)) * self.step_s
         mids = starts + 0.5 * self.step_s
         ambient, ghi = self.weather.mean_over(starts[0], self.step_s, n)
-        elevation, azimuth = sun_position(mids, b.latitude_deg, b.longitude_deg, b.altitude_m)
-        solar = solar_gains_w(b, ghi, elevation, azimuth)
         internal = internal_gains_w(b, mids) * self._gain_factors(mids)
         modes = self._modes(starts)
         self._mode = int(modes[-1])
         heating_supply = b.supply.heating_supply_c(
-            self._running_mean(starts, b.supply.heating_curve_window_h * 3600)
+            self._running_mean(starts, b.supply.heating_curve_window_h * HOUR_S)
         )
         supply = np.where(modes == MODE_COOLING, b.supply.cooling_supply_c, heating_supply)
+        layout = net.layout
         w = np.empty((n, net.n_w))
-        w[:, _W_AMB] = ambient
-        w[:, _W_SUP] = supply
-        w[:, _W_ADJ] = b.adjacent_unit_temperature_c
-        w[:, _W_ROOM : _W_ROOM + R] = solar
-        w[:, _W_ROOM + R :] = internal
+        w[:, W_AMB] = ambient
+        w[:, W_SUP] = supply
+        w[:, W_ADJ] = b.adjacent_unit_temperature_c
+        w[:, W_GND] = b.ground_temperature_c
+        w[:, layout.internal : layout.internal + R] = internal
+        w[:, layout.beam :] = self._solar.mean_over(starts[0], self.step_s, n)
         for array in (w, modes, ghi):
             array.setflags(write=False)
         chunk = _Chunk(
@@ -643,7 +482,7 @@ class ThermalPlant:
         R = len(b.rooms)
         if b.internal_gain_variation == 0.0:
             return np.ones((mids.size, R))
-        hours = np.floor(mids / 3600.0).astype(np.int64)
+        hours = np.floor(mids / HOUR_S).astype(np.int64)
         days = np.floor_divide(hours, 24)
         out = np.empty((mids.size, R))
         for day in np.unique(days):
@@ -715,7 +554,10 @@ class ThermalPlant:
                 raise ValueError(f"supply_c must be finite, got {supply_c}")
             supply = np.full(N, float(supply_c))
         w = self._forecast_inputs(forecast, supply)
-        pwm = _PwmModel(self.network, float(forecast.step_s))
+        pwm = self._pwm.get(float(forecast.step_s))
+        if pwm is None:
+            # Kept across calls: the segment matrices of repeated duty patterns are cached.
+            pwm = self._pwm[float(forecast.step_s)] = _PwmModel(self.network, forecast.step_s)
         if reference_duty is not None:
             ref = np.asarray(reference_duty, dtype=float)
             if ref.shape != (N, R):
@@ -739,7 +581,7 @@ class ThermalPlant:
         N, dt = forecast.horizon, float(forecast.step_s)
         if forecast.mode == MODE_COOLING:
             return np.full(N, b.supply.cooling_supply_c)
-        window = b.supply.heating_curve_window_h * 3600.0
+        window = b.supply.heating_curve_window_h * HOUR_S
         now = float(forecast.time_s[0])
         mids = forecast.time_s + 0.5 * dt
         lows = mids - window
@@ -759,15 +601,21 @@ class ThermalPlant:
         n_sub = max(1, int(round(forecast.step_s / self.step_s)))
         offsets = (np.arange(n_sub) + 0.5) * (forecast.step_s / n_sub)
         mids = forecast.time_s[:, None] + offsets[None, :]
-        elevation, azimuth = sun_position(mids, b.latitude_deg, b.longitude_deg, b.altitude_m)
-        solar = solar_gains_w(b, forecast.ghi_w_m2[:, None], elevation, azimuth).mean(axis=1)
         internal = internal_gains_w(b, mids.reshape(-1)).reshape(N, n_sub, R).mean(axis=1)
+        layout = net.layout
+        start, dt = float(forecast.time_s[0]), float(forecast.step_s)
+        solar, sky = self._solar.parts_over(start, dt, N)
+        # The forecast knows GHI only: the true gains scaled by forecast / true GHI, which
+        # is exact for a perfect forecast and follows the forecast's errors otherwise.
+        _, true_ghi = self.weather.mean_over(start, dt, N)
+        ratio = np.where(true_ghi > 1.0, forecast.ghi_w_m2 / np.maximum(true_ghi, 1.0), 1.0)
         w = np.empty((N, net.n_w))
-        w[:, _W_AMB] = forecast.ambient_c
-        w[:, _W_SUP] = supply_c
-        w[:, _W_ADJ] = b.adjacent_unit_temperature_c
-        w[:, _W_ROOM : _W_ROOM + R] = solar
-        w[:, _W_ROOM + R :] = internal
+        w[:, W_AMB] = forecast.ambient_c
+        w[:, W_SUP] = supply_c
+        w[:, W_ADJ] = b.adjacent_unit_temperature_c
+        w[:, W_GND] = b.ground_temperature_c
+        w[:, layout.internal : layout.internal + R] = internal
+        w[:, layout.beam :] = solar * ratio[:, None] + sky
         return w
 
 
@@ -782,9 +630,8 @@ class _PwmModel:
         self.net = network
         self.step_s = step_s
         self._cache: dict[bytes, tuple] = {}
-        R = network.rooms
         # Opening room m adds K_m (T_sup - T_p,m) / C_p,m to the derivative of its panel.
-        self._panel = 2 * R + np.arange(R)
+        self._panel = network.panel_index
         self._panel_rate = network.hydronic_w_k / network.capacity_j_k[self._panel]
 
     def _segments(self, duty: np.ndarray) -> tuple:
@@ -793,6 +640,8 @@ class _PwmModel:
         hit = self._cache.get(key)
         if hit is not None:
             return hit
+        if len(self._cache) > 512:
+            self._cache.clear()  # bounded: plans around arbitrary duties rarely repeat
         R = self.net.rooms
         order = np.argsort(duty, kind="stable")
         bounds = np.concatenate(([0.0], duty[order], [1.0])) * self.step_s
@@ -801,7 +650,7 @@ class _PwmModel:
             open_rooms = np.zeros(R)
             open_rooms[order[k:]] = 1.0
             A, B, _, _ = self.net.continuous(open_rooms)
-            phi, gam = _zoh(A, B, bounds[k + 1] - bounds[k])
+            phi, gam = zoh(A, B, bounds[k + 1] - bounds[k])
             phis.append(phi)
             gams.append(gam)
         # after[k]: transition from the end of segment k to the end of the step.
@@ -850,9 +699,23 @@ class _PwmModel:
                     # Room order[seg] closes at the end of this segment.
                     m = order[seg]
                     p = self._panel[m]
-                    rate = self._panel_rate[m] * (w[k, _W_SUP] - x[p]) * self.step_s
+                    rate = self._panel_rate[m] * (w[k, W_SUP] - x[p]) * self.step_s
                     carried[k, m] = after[seg][:, p] * rate
             temps[k] = x[:R]
             if sensitivities:
                 gain[k, :, : k + 1, :] = np.transpose(carried[: k + 1, :, :R], (2, 0, 1))
         return temps, gain
+
+
+_NETWORKS: dict[int, tuple[BuildingConfig, ThermalNetwork]] = {}
+
+
+def _network(building: BuildingConfig) -> ThermalNetwork:
+    """The network of a building, built once per configuration object (they are immutable)."""
+    hit = _NETWORKS.get(id(building))
+    if hit is None or hit[0] is not building:
+        if len(_NETWORKS) > 16:
+            _NETWORKS.clear()
+        hit = (building, ThermalNetwork(building))
+        _NETWORKS[id(building)] = hit
+    return hit[1]

@@ -6,6 +6,13 @@ of any year is mapped onto the typical year by its day of the year and time of d
 29 February read as 28 February. Between the hourly samples the signals are linear, so values
 (:meth:`WeatherSeries.at`) and exact step means (:meth:`WeatherSeries.mean_over`) are defined
 for every instant, across New Year and for runs of several years.
+
+Besides the ambient temperature and the global horizontal irradiance (GHI) a series keeps the
+beam and diffuse components (direct normal DNI, diffuse horizontal DHI) where the file has
+them, the sky temperature for the long-wave exchange of outer surfaces, the ground albedo and
+the site. :func:`load_weather` reads EPW, TMY3 and PVGIS files
+(:mod:`buildmpc_ros.core.weather_files`); where a file has only GHI the components come from a
+decomposition model (:func:`buildmpc_ros.core.irradiance.components`).
 """
 
 from __future__ import annotations
@@ -16,12 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
+from buildmpc_ros.core.units import DAY_S, HOUR_S, YEAR_S
+
 CANONICAL_YEAR = 2001
 """Year (not a leap year) onto which the typical year is laid out."""
-
-DAY_S = 86400.0
-YEAR_S = 365 * DAY_S
-"""Period of the weather signals: one non-leap year, s."""
 
 CANONICAL_START_S = float(np.datetime64(f"{CANONICAL_YEAR}-01-01T00:00:00", "s").astype(np.int64))
 """UNIX time of 1 January of the canonical year, 00:00 UTC."""
@@ -81,16 +86,20 @@ class _PeriodicLinear:
 
     @classmethod
     def build(cls, phase_s: np.ndarray, values: np.ndarray) -> _PeriodicLinear:
+        """``values`` (H,) or (H, k): one signal or k signals on the same knots."""
         knots = np.append(phase_s, phase_s[0] + YEAR_S)
-        vals = np.append(values, values[0])
-        pieces = 0.5 * (vals[1:] + vals[:-1]) * np.diff(knots)
-        cumulative = np.concatenate(([0.0], np.cumsum(pieces)))
+        vals = np.concatenate([values, values[:1]])
+        widths = np.diff(knots).reshape((-1,) + (1,) * (vals.ndim - 1))
+        pieces = 0.5 * (vals[1:] + vals[:-1]) * widths
+        cumulative = np.concatenate([np.zeros((1,) + vals.shape[1:]), np.cumsum(pieces, axis=0)])
         signal = cls(knots, vals, cumulative, 0.0)
-        return cls(knots, vals, cumulative, float(signal.integral(np.array(0.0))))
+        zero = signal.integral(np.array(0.0))
+        return cls(knots, vals, cumulative, float(zero) if vals.ndim == 1 else zero)
 
     @property
-    def period_integral(self) -> float:
-        return float(self.cumulative[-1])
+    def period_integral(self) -> float | np.ndarray:
+        last = self.cumulative[-1]
+        return float(last) if np.ndim(last) == 0 else last
 
     def _locate(self, phase_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return (whole periods since knots_s[0], segment index, offset into the segment)."""
@@ -103,17 +112,22 @@ class _PeriodicLinear:
         return periods, idx, local - self.knots_s[idx]
 
     def _slope(self, idx: np.ndarray) -> np.ndarray:
-        return (self.values[idx + 1] - self.values[idx]) / (
-            self.knots_s[idx + 1] - self.knots_s[idx]
-        )
+        width = self.knots_s[idx + 1] - self.knots_s[idx]
+        if self.values.ndim > 1:
+            width = width[..., None]
+        return (self.values[idx + 1] - self.values[idx]) / width
 
     def value(self, phase_s: np.ndarray) -> np.ndarray:
         _, idx, dt = self._locate(phase_s)
+        if self.values.ndim > 1:
+            dt = dt[..., None]
         return self.values[idx] + self._slope(idx) * dt
 
     def integral(self, phase_s: np.ndarray) -> np.ndarray:
         """Integral of the periodic signal from phase 0 to ``phase_s`` (any real phase)."""
         periods, idx, dt = self._locate(phase_s)
+        if self.values.ndim > 1:
+            periods, dt = periods[..., None], dt[..., None]
         segment = (self.values[idx] + 0.5 * self._slope(idx) * dt) * dt
         whole = periods * self.period_integral + self.cumulative[idx]
         return whole + segment - self.integral_to_zero
@@ -138,7 +152,18 @@ class WeatherSeries:
         Where the data came from (file name, generator).
     ghi_time_offset_s : float
         Offset of the irradiance samples after ``time_s``, s. PVGIS gives the irradiance of
-        the satellite scan some minutes after the full hour ("Irradiance Time Offset").
+        the satellite scan some minutes after the full hour ("Irradiance Time Offset"); EPW
+        and TMY3 give the mean of the hour ending at the time stamp (offset -30 min).
+    dni_w_m2, dhi_w_m2 : (H,) arrays or None
+        Direct normal and diffuse horizontal irradiance at the irradiance sample instants,
+        W/m²; None where the file has only GHI (a decomposition model supplies them).
+    sky_temperature_c : (H,) array or None
+        Effective sky temperature at ``time_s``, °C (from the file's horizontal infrared
+        radiation); None: the ISO 52016-1 default of 11 K below the ambient temperature.
+    albedo : float
+        Ground reflectance for the ground-reflected irradiance, 0..1.
+    utc_offset_h : float
+        Time zone of the file (local standard time minus UTC), hours; for reports only.
     """
 
     time_s: np.ndarray
@@ -149,6 +174,11 @@ class WeatherSeries:
     altitude_m: float
     source: str
     ghi_time_offset_s: float = 0.0
+    dni_w_m2: np.ndarray | None = None
+    dhi_w_m2: np.ndarray | None = None
+    sky_temperature_c: np.ndarray | None = None
+    albedo: float = 0.2
+    utc_offset_h: float = 0.0
 
     def __post_init__(self) -> None:
         time_s = np.asarray(self.time_s, dtype=float)
@@ -182,6 +212,24 @@ class WeatherSeries:
                 raise ValueError(f"{name} must be finite, got {getattr(self, name)}")
         if not -90.0 <= self.latitude_deg <= 90.0:
             raise ValueError(f"latitude_deg must be in [-90, 90], got {self.latitude_deg}")
+        for name in ("dni_w_m2", "dhi_w_m2", "sky_temperature_c"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            arr = np.asarray(value, dtype=float)
+            if arr.shape != time_s.shape:
+                raise ValueError(f"{name} must have shape {time_s.shape}, got {arr.shape}")
+            bad = np.flatnonzero(~np.isfinite(arr))
+            if bad.size:
+                raise ValueError(f"{name} has non-finite values, first at index {bad[0]}")
+            if name != "sky_temperature_c" and np.any(arr < 0):
+                raise ValueError(f"{name} must be >= 0")
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        if (self.dni_w_m2 is None) != (self.dhi_w_m2 is None):
+            raise ValueError("dni_w_m2 and dhi_w_m2 must be given together")
+        if not 0.0 <= self.albedo <= 1.0:
+            raise ValueError(f"albedo must be in [0, 1], got {self.albedo}")
         for arr in (time_s, ambient, ghi):
             arr.setflags(write=False)
         object.__setattr__(self, "time_s", time_s)
@@ -269,18 +317,79 @@ class WeatherSeries:
     def _integral_since_year(self, time_s: np.ndarray, ref_year: int, which: int) -> np.ndarray:
         """Integral of signal ``which`` (0 ambient, 1 GHI) from 1 January of ``ref_year``."""
         signal = self._ambient if which == 0 else self._ghi
-        leap_day = self._leap_day_integral[which]
-        year, doy, sod, leap = _calendar(time_s)
-        # A leap year reads 28 February twice: from 29 February on, the phase is one day
-        # behind and one extra 28 February has been integrated.
-        late = leap & (doy > _FEB_28)
-        phase = np.where(late, doy - 1, doy) * DAY_S + sod
-        within = signal.integral(phase) + np.where(late, leap_day, 0.0)
-        leaps = _leap_years_before(year) - _leap_years_before(np.asarray(ref_year))
-        return (year - ref_year) * signal.period_integral + leaps * leap_day + within
+        return _integral_since_year(signal, self._leap_day_integral[which], time_s, ref_year)
+
+    @property
+    def irradiance_time_s(self) -> np.ndarray:
+        """Instants of the irradiance samples (GHI, DNI, DHI), UNIX s, (H,)."""
+        return self.time_s + self.ghi_time_offset_s
+
+
+def _integral_since_year(signal, leap_day, time_s: np.ndarray, ref_year: int) -> np.ndarray:
+    """Integral of a periodic signal from 1 January of ``ref_year`` to ``time_s``.
+
+    ``leap_day`` is the signal's integral over 28 February (scalar or one per column).
+    """
+    year, doy, sod, leap = _calendar(time_s)
+    # A leap year reads 28 February twice: from 29 February on, the phase is one day
+    # behind and one extra 28 February has been integrated.
+    late = leap & (doy > _FEB_28)
+    phase = np.where(late, doy - 1, doy) * DAY_S + sod
+    within = signal.integral(phase)
+    leaps = _leap_years_before(year) - _leap_years_before(np.asarray(ref_year))
+    whole = year - ref_year
+    if within.ndim > np.ndim(time_s):  # one column per signal
+        late, leaps, whole = late[..., None], leaps[..., None], whole[..., None]
+    within = within + np.where(late, leap_day, 0.0)
+    return whole * signal.period_integral + leaps * leap_day + within
+
+
+class PeriodicSignals:
+    """Several hourly signals of the typical year, read periodically like the weather.
+
+    Linear between the samples, so the exact step means of :meth:`mean_over` are those of
+    :meth:`WeatherSeries.mean_over`: the plant's solar inputs are precomputed once per
+    weather sample and integrated exactly over any step.
+
+    Parameters
+    ----------
+    phase_s : (H,) array
+        Sample instants as seconds into the typical year, increasing, spanning less than a year.
+    values : (H, k) array
+        Sample values of the k signals.
+    """
+
+    def __init__(self, phase_s: np.ndarray, values: np.ndarray) -> None:
+        values = np.asarray(values, dtype=float)
+        if values.ndim != 2 or values.shape[0] != np.size(phase_s):
+            raise ValueError(f"values must be (H, k) with H = {np.size(phase_s)}")
+        self.columns = values.shape[1]
+        self._signal = _PeriodicLinear.build(np.asarray(phase_s, dtype=float), values)
+        ends = self._signal.integral(np.array([_FEB_28 * DAY_S, (_FEB_28 + 1) * DAY_S]))
+        self._leap_day = ends[1] - ends[0]
+
+    def mean_over(self, start_s: float, step_s: float, n: int) -> np.ndarray:
+        """Exact means over ``n`` consecutive steps from ``start_s`` (UNIX s), (n, k)."""
+        edges = start_s + step_s * np.arange(int(n) + 1, dtype=float)
+        ref_year = int(_calendar(np.array([float(start_s)]))[0][0])
+        integral = _integral_since_year(self._signal, self._leap_day, edges, ref_year)
+        return np.diff(integral, axis=0) / step_s
+
+    def at(self, time_s: np.ndarray) -> np.ndarray:
+        """Values at UNIX times ``time_s`` (any shape S), shape S + (k,)."""
+        return self._signal.value(typical_year_phase(time_s))
 
 
 _USED_COLUMNS = {"temp_air": "T2m", "ghi": "G(h)"}  # pvlib name -> name in the PVGIS file
+_COMPONENT_COLUMNS = {"dni": "Gb(n)", "dhi": "Gd(h)", "IR(h)": "IR(h)"}  # read when present
+
+STEFAN_BOLTZMANN_W_M2K4 = 5.670374419e-8
+
+
+def sky_temperature_c(infrared_w_m2: np.ndarray) -> np.ndarray:
+    """Effective sky temperature from the horizontal infrared radiation, (IR/σ)^¼, °C."""
+    ir = np.maximum(np.asarray(infrared_w_m2, dtype=float), 1.0)
+    return (ir / STEFAN_BOLTZMANN_W_M2K4) ** 0.25 - 273.15
 
 
 def _check_pvgis_fields(path: Path) -> None:
@@ -298,7 +407,8 @@ def _check_pvgis_fields(path: Path) -> None:
     missing = [raw for raw in _USED_COLUMNS.values() if raw not in columns]
     if missing:
         raise ValueError(f"{path}: column {missing[0]!r} missing (have {columns})")
-    wanted = [(columns.index(raw), raw) for raw in _USED_COLUMNS.values()]
+    used = list(_USED_COLUMNS.values()) + [c for c in _COMPONENT_COLUMNS.values() if c in columns]
+    wanted = [(columns.index(raw), raw) for raw in used]
     rows = 0
     for number in range(header + 1, len(lines)):
         line = lines[number].strip()
@@ -333,8 +443,10 @@ def load_pvgis_tmy(path: str | Path) -> WeatherSeries:
     Returns
     -------
     WeatherSeries
-        Ambient temperature ``T2m`` and global horizontal irradiance ``G(h)`` on the canonical
-        year, with the site and the irradiance time offset from the file header.
+        Ambient temperature ``T2m``, global horizontal irradiance ``G(h)``, its beam and
+        diffuse components ``Gb(n)``, ``Gd(h)`` and the sky temperature from ``IR(h)`` (where
+        the file has them) on the canonical year, with the site and the irradiance time offset
+        from the file header.
 
     Raises
     ------
@@ -371,7 +483,7 @@ def load_pvgis_tmy(path: str | Path) -> WeatherSeries:
     index = data.index
     canonical = np.datetime64(f"{CANONICAL_YEAR}-01-01T00:00", "s") + np.arange(
         8760
-    ) * np.timedelta64(3600, "s")
+    ) * np.timedelta64(int(HOUR_S), "s")
     if len(index) != 8760:
         raise ValueError(f"{path}: expected 8760 hourly rows (one year), got {len(index)}")
     # Each row must be the hour of the year it is laid onto (the year itself varies by month).
@@ -389,17 +501,52 @@ def load_pvgis_tmy(path: str | Path) -> WeatherSeries:
         raise ValueError(f"{path}: data row {row} ({index[row]}) is not hour {row} of a year")
     inputs = meta.get("inputs", {}) if isinstance(meta, dict) else {}
     offset_h = float(inputs.get("irradiance time offset", 0.0) or 0.0)
-    return WeatherSeries(
-        time_s=CANONICAL_START_S + 3600.0 * np.arange(8760),
-        ambient_c=np.asarray(data["temp_air"], dtype=float),
+    has_components = "dni" in data.columns and "dhi" in data.columns
+
+    def positive(column: str) -> np.ndarray:
         # PVGIS writes -0.0 and the odd tiny negative at night.
-        ghi_w_m2=np.maximum(np.asarray(data["ghi"], dtype=float), 0.0),
+        return np.maximum(np.asarray(data[column], dtype=float), 0.0)
+
+    return WeatherSeries(
+        time_s=CANONICAL_START_S + HOUR_S * np.arange(8760),
+        ambient_c=np.asarray(data["temp_air"], dtype=float),
+        ghi_w_m2=positive("ghi"),
         latitude_deg=float(inputs.get("latitude", np.nan)),
         longitude_deg=float(inputs.get("longitude", np.nan)),
         altitude_m=float(inputs.get("elevation", np.nan)),
         source=path.name,
-        ghi_time_offset_s=3600.0 * offset_h,
+        ghi_time_offset_s=HOUR_S * offset_h,
+        dni_w_m2=positive("dni") if has_components else None,
+        dhi_w_m2=positive("dhi") if has_components else None,
+        sky_temperature_c=sky_temperature_c(data["IR(h)"]) if "IR(h)" in data.columns else None,
     )
+
+
+def load_weather(path: str | Path) -> WeatherSeries:
+    """Load a weather file of any supported format: EPW, TMY3 (CSV) or PVGIS TMY (CSV).
+
+    The format is detected from the first line (EPW: ``LOCATION,...``; TMY3: a site line
+    ``USAF,name,state,TZ,lat,lon,alt``; PVGIS: ``Latitude (decimal degrees): ...``); the site
+    and the time zone come from the file.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ValueError
+        One line naming the file and the problem (unknown format, missing column, bad value).
+    """
+    from buildmpc_ros.core import weather_files
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"weather file not found: {path}")
+    kind = weather_files.detect_format(path)
+    if kind == "epw":
+        return weather_files.load_epw(path)
+    if kind == "tmy3":
+        return weather_files.load_tmy3(path)
+    return load_pvgis_tmy(path)
 
 
 def default_weather() -> WeatherSeries:
@@ -419,7 +566,7 @@ def constant_weather(
     """A year of constant weather, for tests and steady-state studies."""
     hours = np.arange(8760)
     return WeatherSeries(
-        time_s=CANONICAL_START_S + 3600.0 * hours,
+        time_s=CANONICAL_START_S + HOUR_S * hours,
         ambient_c=np.full(hours.shape, float(ambient_c)),
         ghi_w_m2=np.full(hours.shape, float(ghi_w_m2)),
         latitude_deg=latitude_deg,
