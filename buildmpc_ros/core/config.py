@@ -62,6 +62,23 @@ class LoopConfig:
     def room_names(self) -> list[str]:
         return list(self.building.room_names)
 
+    @property
+    def weather_file(self) -> str:
+        """The site's weather file (``building.weather_file``; empty: the packaged year)."""
+        return self.building.weather_file
+
+    def weather(self, override: str = ""):
+        """The weather series of ``override`` or else of ``building.weather_file``.
+
+        Raises
+        ------
+        FileNotFoundError, ValueError
+            One line naming the file and the problem.
+        """
+        from buildmpc_ros.core.weather import weather_for
+
+        return weather_for(override or self.weather_file)
+
     def is_control_instant(self, time_s: float) -> bool:
         """True if ``time_s`` is a control sample instant (a whole multiple of ``step_s``)."""
         ratio = time_s / self.step_s

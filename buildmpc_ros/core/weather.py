@@ -549,6 +549,11 @@ def load_weather(path: str | Path) -> WeatherSeries:
     return load_pvgis_tmy(path)
 
 
+def weather_for(path: str | Path | None) -> WeatherSeries:
+    """The weather of ``path`` (any supported format), or the packaged year for an empty path."""
+    return load_weather(path) if path else default_weather()
+
+
 def default_weather() -> WeatherSeries:
     """The typical year shipped with the package (PVGIS, 45°N 8°E, 250 m)."""
     resource = resources.files("buildmpc_ros").joinpath("data", "weather", DEFAULT_WEATHER_FILE)

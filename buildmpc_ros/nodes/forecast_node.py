@@ -21,7 +21,6 @@ from rosgraph_msgs.msg import Clock
 from buildmpc_ros.bags import topics
 from buildmpc_ros.core.config import LoopConfig
 from buildmpc_ros.core.forecast import ForecastErrorConfig, WeatherForecaster
-from buildmpc_ros.core.weather import default_weather, load_pvgis_tmy
 from buildmpc_ros.msg import WeatherForecast
 from buildmpc_ros.nodes.base import (
     RELIABLE_QOS,
@@ -42,8 +41,7 @@ class ForecastNode(BuildmpcNode):
             params = self.parameters_dict()
             self.config = LoopConfig.from_dict(params)
             forecast = params.get("forecast", {})
-            weather_file = forecast.get("weather_file", "")
-            self.weather = load_pvgis_tmy(weather_file) if weather_file else default_weather()
+            self.weather = self.config.weather(forecast.get("weather_file", ""))
             error = ForecastErrorConfig(**forecast.get("error", {}))
             self.forecaster = WeatherForecaster(
                 self.weather, self.config.horizon_steps, self.config.step_s, error

@@ -40,7 +40,6 @@ from buildmpc_ros.bags import topics
 from buildmpc_ros.core.config import LoopConfig, parse_time
 from buildmpc_ros.core.faults import SENSOR_KINDS
 from buildmpc_ros.core.plant import PlantStep, ThermalPlant
-from buildmpc_ros.core.weather import default_weather, load_pvgis_tmy
 from buildmpc_ros.msg import HeatMeter, ValveStates, WeatherObservation
 from buildmpc_ros.nodes.base import (
     RELIABLE_QOS,
@@ -79,8 +78,7 @@ class PlantSimulatorNode(BuildmpcNode):
             if duration_s < 0:
                 raise ValueError("plant.duration_days must be >= 0")
             self.end_s = start_s + duration_s if duration_s > 0 else math.inf
-            weather_file = plant.get("weather_file", "")
-            weather = load_pvgis_tmy(weather_file) if weather_file else default_weather()
+            weather = self.config.weather(plant.get("weather_file", ""))
             self.plant = ThermalPlant(
                 self.config.building, weather, start_s, seed=int(plant.get("seed", 0))
             )

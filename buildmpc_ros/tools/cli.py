@@ -26,6 +26,7 @@ SUBCOMMAND_MODULES = (
     "buildmpc_ros.tools.faults",
     "buildmpc_ros.tools.soak",
     "buildmpc_ros.tools.bench",
+    "buildmpc_ros.tools.validate",
 )
 
 
