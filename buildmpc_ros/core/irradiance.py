@@ -71,7 +71,7 @@ def components(weather: WeatherSeries, zenith_deg: np.ndarray) -> tuple[np.ndarr
     from pvlib.irradiance import erbs
 
     times = pd.DatetimeIndex(pd.to_datetime(weather.irradiance_time_s, unit="s", utc=True))
-    parts = erbs(weather.ghi_w_m2, zenith_deg, times.dayofyear.to_numpy())
+    parts = erbs(weather.ghi_w_m2, zenith_deg, times.day_of_year.to_numpy())
     return np.asarray(parts["dni"], dtype=float), np.asarray(parts["dhi"], dtype=float)
 
 

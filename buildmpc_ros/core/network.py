@@ -308,6 +308,9 @@ class ThermalNetwork:
             _face_to_room(b, room_nodes[c], ids[-1], 90.0, con, wall.area_m2, inner=True)
         for i, room in enumerate(building.rooms):
             _distribute_solar(b, self.layout, i, room, room_nodes[i])
+            if not room_nodes[i].faces and not room_nodes[i].window_area:
+                # No surface to radiate to (a bare test zone): radiant heat reaches the air.
+                b.link(room_nodes[i].star, room_nodes[i].air, 1e3)
         self._reduce(*b.matrices())
         self.hydronic_w_k = hydronic_conductance_w_k(building)
         self.mass_flow_kg_s = np.array(building.design_mass_flows_kg_s)

@@ -5,11 +5,17 @@ import time
 
 import numpy as np
 import pytest
-from scipy.linalg import solve
 
-from buildmpc_ros.core.building import BuildingConfig, Room, Window, default_building
+from buildmpc_ros.core.building import (
+    BuildingConfig,
+    Room,
+    Surface,
+    Window,
+    air_heat_capacity_j_m3k,
+    default_building,
+)
+from buildmpc_ros.core.constructions import Construction, Layer
 from buildmpc_ros.core.plant import FLOW_NAMES, ThermalPlant, internal_gains_w
-from buildmpc_ros.core.solar import sun_position
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, Forecast
 from buildmpc_ros.core.weather import constant_weather, default_weather
 
@@ -29,17 +35,26 @@ def quiet(building: BuildingConfig, **changes) -> BuildingConfig:
     )
 
 
-def single_room(**room_changes) -> BuildingConfig:
+WALL = Construction(
+    "wall",
+    (
+        Layer("board", 0.02, 0.13, 600.0, 1600.0),
+        Layer("insulation", 0.1, 0.04, 30.0, 1000.0),
+        Layer("plaster", 0.015, 0.25, 900.0, 1000.0),
+    ),
+)
+
+
+def single_room(surfaces=(), windows=(), **room_changes) -> BuildingConfig:
+    """One zone; without surfaces a bare air node losing heat by infiltration only."""
     room = Room(
         name="cell",
         floor_area_m2=10.0,
-        air_capacity_j_k=1.0e5,
-        mass_capacity_j_k=5.0e5,
-        air_mass_conductance_w_k=100.0,
-        exterior_conductance_w_k=10.0,
-        adjacent_unit_conductance_w_k=0.0,
-        infiltration_ach=0.0,
-        windows=(),
+        ceiling_height_m=2.5,
+        infiltration_ach=1.0,
+        surfaces=tuple(surfaces),
+        windows=tuple(windows),
+        furniture_capacity_j_m2k=5e3,
         panel_capacity_j_k=3.0e4,
         panel_room_conductance_w_k=30.0,
         panel_water_ua_w_k=100.0,
@@ -54,11 +69,17 @@ def single_room(**room_changes) -> BuildingConfig:
         longitude_deg=8.0,
         altitude_m=0.0,
         rooms=(room,),
+        constructions=(WALL,),
         mode_policy="heating",
         sensor_noise_k=0.0,
         sensor_quantisation_k=0.0,
         meter_noise_fraction=0.0,
     )
+
+
+def no_sky(weather):
+    """The weather with the sky at the ambient temperature (no long-wave loss to the sky)."""
+    return dataclasses.replace(weather, sky_temperature_c=weather.ambient_c.copy())
 
 
 def random_valves(rng, n, rooms, hold=7):
@@ -91,8 +112,8 @@ def test_first_law_over_days_with_switching(weather):
 
 
 def test_one_state_matches_the_analytical_exponential():
-    # Mass and panel practically decoupled: a single air node losing heat to 0 °C ambient.
-    b = single_room(air_mass_conductance_w_k=1e-9, panel_room_conductance_w_k=1e-9)
+    # A bare zone with the panel decoupled: a single air node losing heat by infiltration.
+    b = single_room(panel_room_conductance_w_k=0.0)
     plant = ThermalPlant(b, constant_weather(0.0), START, initial_temperature_c=20.0)
     room = b.rooms[0]
     closed = np.zeros(1, dtype=bool)
@@ -101,7 +122,8 @@ def test_one_state_matches_the_analytical_exponential():
         step = plant.step(closed)
         times.append(step.time_s - START)
         temps.append(step.air_temperature_c[0])
-    tau = room.air_capacity_j_k / room.exterior_conductance_w_k
+    capacity = air_heat_capacity_j_m3k(0.0) * room.volume_m3 + 5e3 * room.floor_area_m2
+    tau = capacity / room.infiltration_conductance_w_k(0.0)
     expected = 20.0 * np.exp(-np.array(times) / tau)
     np.testing.assert_allclose(temps, expected, rtol=1e-7)
     # The panel alone, valve open: C_p dT/dt = ṁ c ε (T_sup - T_p) with ε = 1 - exp(-NTU).
@@ -118,69 +140,63 @@ def test_one_state_matches_the_analytical_exponential():
         energy += step.energy_flows_j["hydronic"][0]
         t = k * b.raw_step_s
         panel = supply + (20.0 - supply) * np.exp(-k_water * t / room.panel_capacity_j_k)
-        assert plant.state[2] == pytest.approx(panel, rel=1e-8)
-    assert energy == pytest.approx(room.panel_capacity_j_k * (plant.state[2] - 20.0), rel=1e-7)
-
-
-def hand_steady_state(b: BuildingConfig, ambient: float, supply: float, gains: np.ndarray):
-    """Steady node temperatures of the building, all valves open, from the heat balances."""
-    R = len(b.rooms)
-    names = b.room_names
-    G = np.zeros((3 * R, 3 * R))
-    q = np.zeros(3 * R)
-    for i, r in enumerate(b.rooms):
-        a, m, p = i, R + i, 2 * R + i
-        infiltration = (
-            1.2 * 1005.0 * r.floor_area_m2 * r.ceiling_height_m * r.infiltration_ach / 3600
-        )
-        h_out = r.exterior_conductance_w_k + infiltration
-        g_air = r.panel_air_fraction * r.panel_room_conductance_w_k
-        g_mass = r.panel_room_conductance_w_k - g_air
-        flow_cap = r.design_mass_flow_kg_s * WATER_CP
-        k_water = flow_cap * (1 - np.exp(-r.panel_water_ua_w_k / flow_cap))
-        # air: to ambient, neighbour unit, mass, panel
-        for node, other, g in ((a, m, r.air_mass_conductance_w_k), (a, p, g_air), (m, p, g_mass)):
-            G[node, node] += g
-            G[other, other] += g
-            G[node, other] -= g
-            G[other, node] -= g
-        G[a, a] += h_out + r.adjacent_unit_conductance_w_k
-        q[a] += h_out * ambient + r.adjacent_unit_conductance_w_k * b.adjacent_unit_temperature_c
-        q[a] += r.internal_air_fraction * gains[i]
-        q[m] += (1 - r.internal_air_fraction) * gains[i]
-        G[p, p] += k_water
-        q[p] += k_water * supply
-    for wall in b.walls:
-        i, j = names.index(wall.room_a), names.index(wall.room_b)
-        G[i, i] += wall.conductance_w_k
-        G[j, j] += wall.conductance_w_k
-        G[i, j] -= wall.conductance_w_k
-        G[j, i] -= wall.conductance_w_k
-    return solve(G, q)
+        assert plant.state[1] == pytest.approx(panel, rel=1e-8)  # x = [air, panel, ...]
+    assert energy == pytest.approx(room.panel_capacity_j_k * (plant.state[1] - 20.0), rel=1e-7)
 
 
 def test_steady_state_matches_hand_computed_network():
-    rooms = tuple(
-        dataclasses.replace(r, occupants=0, appliance_gain_w=40.0 + 30.0 * i)
-        for i, r in enumerate(default_building().rooms)
+    # One exterior wall and a window, internal gains all convective, no sky loss. The
+    # steady state of the node network written out by hand (ISO 6946 coefficients).
+    wall = Surface("wall", 20.0, 0.0, 90.0, "outside", "north")
+    window = Window(2.0, 0.0, 1.3, 0.5, 0.4, name="north")
+    b = single_room(
+        surfaces=(wall,),
+        windows=(window,),
+        appliance_gain_w=500.0,
+        internal_air_fraction=1.0,
+        panel_room_conductance_w_k=0.0,
     )
-    b = quiet(default_building(), rooms=rooms, mode_policy="heating")
-    ambient = 3.0
-    plant = ThermalPlant(b, constant_weather(ambient, 0.0), START, initial_temperature_c=20.0)
-    supply = float(
-        np.interp(ambient, b.supply.heating_curve_ambient_c, b.supply.heating_curve_supply_c)
+    weather = no_sky(constant_weather(2.0, 0.0))
+    plant = ThermalPlant(b, weather, START, initial_temperature_c=20.0)
+    for _ in range(20 * 1440):
+        step = plant.step(np.zeros(1, dtype=bool))
+    room = b.rooms[0]
+    r_out = 1.0 / (20.0 + 0.9 * 5.13)
+    g_wall_c, g_win_c = 2.5 * 20.0, 2.5 * 2.0  # inside convection
+    g_wall_r, g_win_r = 0.9 * 5.13 * 20.0, 0.84 * 5.13 * 2.0  # inside long-wave to the star
+    g_wall = 20.0 / (WALL.resistance_m2k_w + r_out)  # inner face to the ambient air
+    g_win = 2.0 / (1.0 / 1.3 - 1.0 / (2.5 + 0.84 * 5.13))
+    g_inf = room.infiltration_conductance_w_k(0.0)
+    # Unknowns: T_air, T_wall_inside, T_window_inside, T_star; ambient 2 °C.
+    G = np.array(
+        [
+            [g_wall_c + g_win_c + g_inf, -g_wall_c, -g_win_c, 0.0],
+            [-g_wall_c, g_wall_c + g_wall_r + g_wall, 0.0, -g_wall_r],
+            [-g_win_c, 0.0, g_win_c + g_win_r + g_win, -g_win_r],
+            [0.0, -g_wall_r, -g_win_r, g_wall_r + g_win_r],
+        ]
     )
-    expected = hand_steady_state(b, ambient, supply, np.array([40.0, 70.0, 100.0]))
-    valves = np.ones(3, dtype=bool)
-    for _ in range(40 * 1440):  # 40 days: many times the slowest time constant
-        step = plant.step(valves)
-    np.testing.assert_allclose(plant.state, expected, atol=1e-6)
-    assert step.supply_c == pytest.approx(supply)
-    # In the steady state the water delivers exactly what leaves through the envelope.
-    losses = -(step.energy_flows_j["ambient"].sum() + step.energy_flows_j["adjacent_unit"].sum())
-    assert step.meter_power_w * b.raw_step_s == pytest.approx(
-        losses - 210.0 * b.raw_step_s, rel=1e-6
-    )
+    q = np.array([500.0 + g_inf * 2.0, g_wall * 2.0, g_win * 2.0, 0.0])
+    expected_air = np.linalg.solve(G, q)[0]
+    assert step.air_temperature_c[0] == pytest.approx(expected_air, abs=1e-5)
+    # All the gain leaves to the ambient air (nothing flows into storage any more).
+    assert step.energy_flows_j["ambient"][0] == pytest.approx(-500.0 * b.raw_step_s, rel=1e-6)
+
+
+def test_heavier_constructions_respond_slower():
+    # The same wall with a much denser inner layer: a slower free decay of the air.
+    inner = dataclasses.replace(WALL.layers[2], density_kg_m3=9000.0)
+    heavy = Construction("wall", (WALL.layers[0], WALL.layers[1], inner))
+    wall = Surface("wall", 30.0, 0.0, 90.0, "outside", "north")
+    light_b = single_room(surfaces=(wall,), panel_room_conductance_w_k=0.0)
+    heavy_b = dataclasses.replace(light_b, constructions=(heavy,))
+    temps = []
+    for b in (light_b, heavy_b):
+        plant = ThermalPlant(b, no_sky(constant_weather(0.0)), START, initial_temperature_c=20.0)
+        for _ in range(6 * 60):
+            step = plant.step(np.zeros(1, dtype=bool))
+        temps.append(step.air_temperature_c[0])
+    assert temps[1] > temps[0] + 1.0
 
 
 def test_hydronic_power_sign_and_zero_when_closed(weather):
@@ -347,11 +363,16 @@ def test_internal_gain_variation_is_seeded_by_the_building():
 def test_window_solar_gains_reach_the_room(weather):
     b = quiet(default_building())
     plant = ThermalPlant(b, weather, float(np.datetime64("2025-04-02T00:00", "s").astype(np.int64)))
-    solar = np.array([plant.step(np.zeros(3, dtype=bool)).solar_gain_w for _ in range(1440)])
+    steps = [plant.step(np.zeros(3, dtype=bool)) for _ in range(1440)]
+    solar = np.array([s.solar_gain_w for s in steps])
     assert np.all(solar >= 0) and solar[:, 2].max() > 500.0
-    # Identical bedroom windows: identical gains; none at night (the first hours UTC).
-    np.testing.assert_array_equal(solar[:, 0], solar[:, 1])
+    # Identical bedroom windows: nearly identical gains (the rooms' surfaces differ, and with
+    # them the share of reflected light that leaves through the window); none at night.
+    np.testing.assert_allclose(solar[:, 0], solar[:, 1], rtol=0.05, atol=1e-9)
     assert np.all(solar[:240] == 0.0)
+    # The gain is the solar heat flow into the room's nodes.
+    flows = np.array([s.energy_flows_j["solar"] for s in steps]) / b.raw_step_s
+    np.testing.assert_allclose(solar, flows, rtol=1e-12, atol=1e-9)
 
 
 def test_year_of_steps_runs_fast(weather):
@@ -362,7 +383,9 @@ def test_year_of_steps_runs_fast(weather):
         plant.step(v)
     rate = len(valves) / (time.perf_counter() - tic)
     print(f"plant steps per second: {rate:.0f} (a year of 1-min steps: {525600 / rate:.1f} s)")
-    assert rate > 10000.0
+    # The layered network has ~140 states (9 before): a year of the plant alone takes about
+    # 80 s on a loaded 2-core machine (52 s before); the floor keeps a year under 4 minutes.
+    assert rate > 2500.0
 
 
 # ----------------------------------------------------------------- oracle model
@@ -497,15 +520,26 @@ def test_supply_override_in_prediction(weather):
     assert np.all(warm.gain_c[-1, 0, 0, 0] > cool.gain_c[-1, 0, 0, 0])
 
 
-def test_solar_gain_of_a_single_south_window():
-    b = single_room(windows=(Window(2.0, 180.0, 0.5, "south"),))
-    start = float(np.datetime64("2025-03-20T06:00", "s").astype(np.int64))
-    plant = ThermalPlant(b, constant_weather(5.0, 300.0), start)
-    gains = np.array([plant.step(np.zeros(1, dtype=bool)).solar_gain_w[0] for _ in range(720)])
-    mids = start + 60.0 * (np.arange(720) + 0.5)
-    elevation, azimuth = sun_position(mids, 45.0, 8.0, 0.0)
-    facing = np.maximum(np.cos(np.radians(azimuth - 180.0)), 0.0)
-    cot = np.cos(np.radians(elevation)) / np.sin(np.radians(elevation))
-    expected = np.where(elevation >= 5.0, 2.0 * 0.5 * facing * np.minimum(300.0 * cot, 1000.0), 0.0)
-    np.testing.assert_allclose(gains, expected, rtol=1e-9, atol=1e-9)
-    assert gains.max() > 200.0
+def test_blinds_close_in_the_warm_season_only(weather):
+    b = quiet(default_building())
+    no_blinds = dataclasses.replace(
+        b,
+        rooms=tuple(
+            dataclasses.replace(
+                r, windows=tuple(dataclasses.replace(w, blind_factor=1.0) for w in r.windows)
+            )
+            for r in b.rooms
+        ),
+    )
+    for stamp, shaded in (("2025-07-15T00:00", True), ("2025-01-15T00:00", False)):
+        start = float(np.datetime64(stamp, "s").astype(np.int64))
+        gains = []
+        for building in (b, no_blinds):
+            plant = ThermalPlant(building, weather, start)
+            steps = [plant.step(np.zeros(3, dtype=bool)) for _ in range(1440)]
+            gains.append(sum(s.solar_gain_w[2] for s in steps))
+        ratio = gains[0] / gains[1]
+        if shaded:
+            assert ratio < 0.6
+        else:
+            assert ratio == pytest.approx(1.0)
