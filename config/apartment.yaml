@@ -26,16 +26,16 @@
       schedule_utc_offset_h: 1.0
       internal_gain_variation: 0.0
       internal_gain_seed: 0
+      ground_temperature_c: 10.0
+      ground_reflectance: 0.2
+      blinds_season_above_c: 18.0
+      weather_file: ''
       rooms:
         bedroom_1:
           floor_area_m2: 15.0
           ceiling_height_m: 2.6
-          air_capacity_j_k: 190000.0
-          mass_capacity_j_k: 900000.0
-          air_mass_conductance_w_k: 300.0
-          exterior_conductance_w_k: 6.3
-          adjacent_unit_conductance_w_k: 0.0
           infiltration_ach: 0.4
+          furniture_capacity_j_m2k: 10000.0
           panel_capacity_j_k: 72000.0
           panel_room_conductance_w_k: 48.0
           panel_air_fraction: 0.3
@@ -47,21 +47,49 @@
           occupied_to_h: 7.0
           appliance_gain_w: 10.0
           internal_air_fraction: 0.5
-          solar_air_fraction: 0.3
+          solar_air_fraction: 0.1
+          surfaces:
+            ceiling:
+              construction: ceiling
+              area_m2: 15.0
+              orientation_deg: 0.0
+              tilt_deg: 0.0
+              boundary: adjacent_unit
+            facade:
+              construction: exterior_wall
+              area_m2: 6.1
+              orientation_deg: 135.0
+              tilt_deg: 90.0
+              boundary: outside
+            floor:
+              construction: floor
+              area_m2: 15.0
+              orientation_deg: 0.0
+              tilt_deg: 180.0
+              boundary: adjacent_unit
+            side_wall:
+              construction: exterior_wall
+              area_m2: 11.2
+              orientation_deg: 45.0
+              tilt_deg: 90.0
+              boundary: outside
           windows:
             south_east:
               area_m2: 3.0
               orientation_deg: 135.0
-              g_value: 0.2
+              tilt_deg: 90.0
+              u_w_m2k: 1.0
+              shgc: 0.5
+              transmittance: 0.42
+              panes: 3
+              frame_fraction: 0.25
+              blind_factor: 0.25
+              blind_close_above_w_m2: 150.0
         bedroom_2:
           floor_area_m2: 15.0
           ceiling_height_m: 2.6
-          air_capacity_j_k: 190000.0
-          mass_capacity_j_k: 900000.0
-          air_mass_conductance_w_k: 300.0
-          exterior_conductance_w_k: 3.8
-          adjacent_unit_conductance_w_k: 3.0
           infiltration_ach: 0.4
+          furniture_capacity_j_m2k: 10000.0
           panel_capacity_j_k: 72000.0
           panel_room_conductance_w_k: 48.0
           panel_air_fraction: 0.3
@@ -73,21 +101,49 @@
           occupied_to_h: 7.0
           appliance_gain_w: 10.0
           internal_air_fraction: 0.5
-          solar_air_fraction: 0.3
+          solar_air_fraction: 0.1
+          surfaces:
+            ceiling:
+              construction: ceiling
+              area_m2: 15.0
+              orientation_deg: 0.0
+              tilt_deg: 0.0
+              boundary: adjacent_unit
+            facade:
+              construction: exterior_wall
+              area_m2: 6.1
+              orientation_deg: 135.0
+              tilt_deg: 90.0
+              boundary: outside
+            floor:
+              construction: floor
+              area_m2: 15.0
+              orientation_deg: 0.0
+              tilt_deg: 180.0
+              boundary: adjacent_unit
+            party_wall:
+              construction: party_wall
+              area_m2: 11.2
+              orientation_deg: 225.0
+              tilt_deg: 90.0
+              boundary: adjacent_unit
           windows:
             south_east:
               area_m2: 3.0
               orientation_deg: 135.0
-              g_value: 0.2
+              tilt_deg: 90.0
+              u_w_m2k: 1.0
+              shgc: 0.5
+              transmittance: 0.42
+              panes: 3
+              frame_fraction: 0.25
+              blind_factor: 0.25
+              blind_close_above_w_m2: 150.0
         living:
           floor_area_m2: 40.0
           ceiling_height_m: 2.6
-          air_capacity_j_k: 500000.0
-          mass_capacity_j_k: 2400000.0
-          air_mass_conductance_w_k: 800.0
-          exterior_conductance_w_k: 18.2
-          adjacent_unit_conductance_w_k: 0.0
           infiltration_ach: 0.4
+          furniture_capacity_j_m2k: 10000.0
           panel_capacity_j_k: 192000.0
           panel_room_conductance_w_k: 128.0
           panel_air_fraction: 0.3
@@ -99,25 +155,60 @@
           occupied_to_h: 22.0
           appliance_gain_w: 60.0
           internal_air_fraction: 0.5
-          solar_air_fraction: 0.3
+          solar_air_fraction: 0.1
+          surfaces:
+            ceiling:
+              construction: ceiling
+              area_m2: 40.0
+              orientation_deg: 0.0
+              tilt_deg: 0.0
+              boundary: adjacent_unit
+            end_wall:
+              construction: exterior_wall
+              area_m2: 6.2
+              orientation_deg: 225.0
+              tilt_deg: 90.0
+              boundary: outside
+            facade:
+              construction: exterior_wall
+              area_m2: 8.8
+              orientation_deg: 135.0
+              tilt_deg: 90.0
+              boundary: outside
+            floor:
+              construction: floor
+              area_m2: 40.0
+              orientation_deg: 0.0
+              tilt_deg: 180.0
+              boundary: adjacent_unit
           windows:
             south_east:
               area_m2: 12.0
               orientation_deg: 135.0
-              g_value: 0.2
+              tilt_deg: 90.0
+              u_w_m2k: 1.0
+              shgc: 0.5
+              transmittance: 0.42
+              panes: 3
+              frame_fraction: 0.25
+              blind_factor: 0.25
+              blind_close_above_w_m2: 150.0
       walls:
         bedroom_1_bedroom_2:
           room_a: bedroom_1
           room_b: bedroom_2
-          conductance_w_k: 6.0
+          construction: partition
+          area_m2: 10.0
         bedroom_1_living:
           room_a: bedroom_1
           room_b: living
-          conductance_w_k: 7.2
+          construction: partition
+          area_m2: 12.0
         bedroom_2_living:
           room_a: bedroom_2
           room_b: living
-          conductance_w_k: 7.2
+          construction: partition
+          area_m2: 12.0
       supply:
         heating_curve_ambient_c:
         - -10.0
@@ -127,6 +218,167 @@
         - 28.0
         heating_curve_window_h: 3.0
         cooling_supply_c: 16.0
+      constructions:
+        ceiling:
+          layer_names:
+          - parquet
+          - dry_screed
+          - impact_sound_wool
+          - osb
+          - mineral_wool
+          - gypsum_board
+          thickness_m:
+          - 0.01
+          - 0.025
+          - 0.02
+          - 0.022
+          - 0.12
+          - 0.015
+          conductivity_w_mk:
+          - 0.18
+          - 0.32
+          - 0.035
+          - 0.13
+          - 0.035
+          - 0.25
+          density_kg_m3:
+          - 700.0
+          - 1150.0
+          - 100.0
+          - 650.0
+          - 30.0
+          - 900.0
+          specific_heat_j_kgk:
+          - 1600.0
+          - 1100.0
+          - 1030.0
+          - 1700.0
+          - 1030.0
+          - 1000.0
+          outside_absorptance: 0.5
+          inside_absorptance: 0.3
+          outside_emissivity: 0.9
+          inside_emissivity: 0.9
+        exterior_wall:
+          layer_names:
+          - wood_fibre_board
+          - mineral_wool_and_studs
+          - osb
+          - gypsum_fibreboard
+          thickness_m:
+          - 0.06
+          - 0.2
+          - 0.015
+          - 0.015
+          conductivity_w_mk:
+          - 0.046
+          - 0.04
+          - 0.13
+          - 0.32
+          density_kg_m3:
+          - 230.0
+          - 60.0
+          - 650.0
+          - 1150.0
+          specific_heat_j_kgk:
+          - 2100.0
+          - 1200.0
+          - 1700.0
+          - 1100.0
+          outside_absorptance: 0.5
+          inside_absorptance: 0.3
+          outside_emissivity: 0.9
+          inside_emissivity: 0.9
+        floor:
+          layer_names:
+          - gypsum_board
+          - mineral_wool
+          - osb
+          - impact_sound_wool
+          - dry_screed
+          - parquet
+          thickness_m:
+          - 0.015
+          - 0.12
+          - 0.022
+          - 0.02
+          - 0.025
+          - 0.01
+          conductivity_w_mk:
+          - 0.25
+          - 0.035
+          - 0.13
+          - 0.035
+          - 0.32
+          - 0.18
+          density_kg_m3:
+          - 900.0
+          - 30.0
+          - 650.0
+          - 100.0
+          - 1150.0
+          - 700.0
+          specific_heat_j_kgk:
+          - 1000.0
+          - 1030.0
+          - 1700.0
+          - 1030.0
+          - 1100.0
+          - 1600.0
+          outside_absorptance: 0.3
+          inside_absorptance: 0.5
+          outside_emissivity: 0.9
+          inside_emissivity: 0.9
+        partition:
+          layer_names:
+          - gypsum_board_a
+          - mineral_wool
+          - gypsum_board_b
+          thickness_m:
+          - 0.025
+          - 0.06
+          - 0.025
+          conductivity_w_mk:
+          - 0.25
+          - 0.035
+          - 0.25
+          density_kg_m3:
+          - 900.0
+          - 30.0
+          - 900.0
+          specific_heat_j_kgk:
+          - 1000.0
+          - 1030.0
+          - 1000.0
+          outside_absorptance: 0.3
+          inside_absorptance: 0.3
+          outside_emissivity: 0.9
+          inside_emissivity: 0.9
+        party_wall:
+          layer_names:
+          - gypsum_board_a
+          - mineral_wool
+          - gypsum_board_b
+          thickness_m:
+          - 0.025
+          - 0.1
+          - 0.025
+          conductivity_w_mk:
+          - 0.25
+          - 0.035
+          - 0.25
+          density_kg_m3:
+          - 900.0
+          - 30.0
+          - 900.0
+          specific_heat_j_kgk:
+          - 1000.0
+          - 1030.0
+          - 1000.0
+          outside_absorptance: 0.3
+          inside_absorptance: 0.3
+          outside_emissivity: 0.9
+          inside_emissivity: 0.9
     control:
       step_s: 1800.0
       horizon_steps: 12

@@ -314,7 +314,8 @@ class Room:
             names = [item.name for item in items]
             if len(set(names)) != len(names):
                 raise ValueError(f"{path}.{key}: names must be unique, got {names}")
-            object.__setattr__(self, key, items)
+            # Keyed by name in the parameters, whose order a parameter server need not keep.
+            object.__setattr__(self, key, tuple(sorted(items, key=lambda item: item.name)))
 
     @property
     def volume_m3(self) -> float:
@@ -530,7 +531,10 @@ class BuildingConfig:
         _validate_fields(self, "", self.SPECS)
         object.__setattr__(self, "rooms", tuple(self.rooms))
         object.__setattr__(self, "walls", tuple(self.walls))
-        object.__setattr__(self, "constructions", tuple(self.constructions))
+        constructions = tuple(self.constructions)
+        if all(isinstance(c, Construction) for c in constructions):
+            constructions = tuple(sorted(constructions, key=lambda c: c.name))
+        object.__setattr__(self, "constructions", constructions)
         known = [c.name for c in self.constructions]
         for c in self.constructions:
             if not isinstance(c, Construction):

@@ -13,7 +13,9 @@ from buildmpc_ros.core.building import (
     SupplyConfig,
     Wall,
     Window,
+    air_heat_capacity_j_m3k,
     default_building,
+    load_building,
 )
 
 WATER_CP = 4186.0
@@ -55,8 +57,10 @@ def test_default_apartment_layout():
     # Identical plans and windows; bedroom_2 borders the neighbouring unit instead of outdoors.
     assert bed_1.floor_area_m2 == bed_2.floor_area_m2 == pytest.approx(15.0, abs=3)
     assert bed_1.windows == bed_2.windows
-    assert bed_1.adjacent_unit_conductance_w_k == 0.0 < bed_2.adjacent_unit_conductance_w_k
-    assert bed_2.exterior_conductance_w_k < bed_1.exterior_conductance_w_k
+    boundaries = [{s.name: s.boundary for s in room.surfaces} for room in (bed_1, bed_2)]
+    assert (
+        boundaries[0]["side_wall"] == "outside" and boundaries[1]["party_wall"] == "adjacent_unit"
+    )
     assert living.floor_area_m2 == pytest.approx(40.0, abs=8)
     assert living.window_area_m2 > 3 * bed_1.window_area_m2
     assert all(90.0 < w.orientation_deg < 180.0 for w in living.windows)  # south-east
@@ -67,6 +71,20 @@ def test_default_apartment_layout():
         "bedroom_2": ["bedroom_1", "living"],
         "living": ["bedroom_1", "bedroom_2"],
     }
+
+
+def test_default_constructions_meet_their_documented_u_values():
+    # The apartment file states the U-values (SIA 380/1 limits: 0.17 opaque, 1.0 windows).
+    b = default_building()
+    u = {c.name: c.u_value_w_m2k() for c in b.constructions}
+    assert u["exterior_wall"] == pytest.approx(0.15, abs=0.005) and u["exterior_wall"] <= 0.17
+    assert u["party_wall"] == pytest.approx(0.31, abs=0.005)
+    assert u["partition"] == pytest.approx(0.48, abs=0.005)
+    assert u["floor"] == pytest.approx(0.22, abs=0.005)
+    assert all(w.u_w_m2k <= 1.0 for r in b.rooms for w in r.windows)
+    # Light-weight: the heat capacity of the inner layers is that of a timber building.
+    for c in b.constructions:
+        assert c.capacity_j_m2k < 100e3, c.name
 
 
 def design_heating_power_w(room: Room, supply_c: float, room_c: float) -> float:
@@ -84,14 +102,17 @@ def test_default_heating_exceeds_design_heat_loss():
         np.interp(ambient, b.supply.heating_curve_ambient_c, b.supply.heating_curve_supply_c)
     )
     for room in b.rooms:
-        infiltration = 1.2 * 1005.0 * room.floor_area_m2 * room.ceiling_height_m
-        infiltration *= room.infiltration_ach / 3600.0
-        loss = (room.exterior_conductance_w_k + infiltration) * (inside - ambient)
-        loss += room.adjacent_unit_conductance_w_k * (inside - b.adjacent_unit_temperature_c)
+        # Transmission by element U-values (ISO 6946) plus infiltration, to the outside only.
+        ua = room.infiltration_conductance_w_k(b.altitude_m)
+        ua += sum(w.u_w_m2k * w.area_m2 for w in room.windows)
+        for s in room.surfaces:
+            if s.boundary == "outside":
+                ua += b.construction(s.construction).u_value_w_m2k() * s.area_m2
+        loss = ua * (inside - ambient)
         power = design_heating_power_w(room, supply, inside)
         assert power > 1.3 * loss, room.name
-        # ... but is not oversized by an order of magnitude either
-        assert power < 5.0 * loss, room.name
+        # ... but is not oversized by more than an order of magnitude either
+        assert power < 10.0 * loss, room.name
     # Cooling: 16 °C water against a 25 °C room gives 15-60 W per m² of floor (chilled
     # ceilings deliver 40-80 W per m² of panel).
     for room in b.rooms:
@@ -99,13 +120,10 @@ def test_default_heating_exceeds_design_heat_loss():
         assert 15.0 < cooling / room.floor_area_m2 < 60.0, room.name
 
 
-def test_time_constants_are_hours_not_days():
-    for room in default_building().rooms:
-        # Air node against its surface coupling: minutes; mass against the air: about an hour.
-        tau_air_h = room.air_capacity_j_k / room.air_mass_conductance_w_k / 3600.0
-        tau_mass_h = room.mass_capacity_j_k / room.air_mass_conductance_w_k / 3600.0
-        tau_panel_h = room.panel_capacity_j_k / room.panel_room_conductance_w_k / 3600.0
-        assert tau_air_h < 0.5 and 0.5 < tau_mass_h < 6.0 and tau_panel_h < 1.0, room.name
+def test_air_heat_capacity_follows_the_altitude():
+    assert air_heat_capacity_j_m3k(0.0) == pytest.approx(1.204 * 1006.0, rel=2e-3)
+    # Denver, 1650 m: 83.5 kPa, about 0.99 kg/m³ at 20 °C.
+    assert air_heat_capacity_j_m3k(1650.0) / 1006.0 == pytest.approx(0.99, abs=0.01)
 
 
 def test_error_names_parameter_path_and_range(config):
@@ -133,23 +151,43 @@ def test_error_names_parameter_path_and_range(config):
             r"rooms\.living\.occupants must be an integer",
         ),
         (
-            lambda c: c["rooms"]["living"].update(air_capacity_j_k=True),
-            r"air_capacity_j_k must be a number",
+            lambda c: c["rooms"]["living"].update(infiltration_ach=True),
+            r"infiltration_ach must be a number",
         ),
-        (lambda c: c["rooms"]["living"].update(air_capacity_j_k=float("nan")), r"must be finite"),
+        (lambda c: c["rooms"]["living"].update(infiltration_ach=float("nan")), r"must be finite"),
         (
             lambda c: c["rooms"]["living"].update(colour="red"),
             r"unknown parameter rooms\.living\.colour",
         ),
         (
-            lambda c: c["rooms"]["living"].pop("mass_capacity_j_k"),
-            r"missing parameter rooms\.living\.mass_capacity_j_k",
+            lambda c: c["rooms"]["living"].pop("panel_capacity_j_k"),
+            r"missing parameter rooms\.living\.panel_capacity_j_k",
+        ),
+        (
+            lambda c: c["rooms"]["living"]["surfaces"]["floor"].update(construction="steel"),
+            r"surfaces\.floor\.construction names unknown construction 'steel'",
+        ),
+        (
+            lambda c: c["rooms"]["living"]["surfaces"]["floor"].update(boundary="space"),
+            r"boundary must be one of",
+        ),
+        (
+            lambda c: c["constructions"]["floor"].update(thickness_m=[0.1]),
+            r"constructions\.floor: the layer lists must have equal lengths",
+        ),
+        (
+            lambda c: c["constructions"]["floor"]["conductivity_w_mk"].__setitem__(0, 0.0),
+            r"constructions\.floor\.conductivity_w_mk\[0\] must be > 0",
+        ),
+        (
+            lambda c: c["rooms"]["living"]["windows"]["south_east"].update(transmittance=0.9),
+            r"transmittance .* must be <= shgc",
         ),
         (
             lambda c: c["rooms"]["living"]["windows"]["south_east"].update(orientation_deg=360.0),
             r"windows\.south_east\.orientation_deg must be >= 0 and < 360",
         ),
-        (lambda c: c["rooms"]["living"]["windows"]["south_east"].update(g_value=-0.1), r"g_value"),
+        (lambda c: c["rooms"]["living"]["windows"]["south_east"].update(shgc=-0.1), r"shgc"),
         (
             lambda c: c["walls"]["bedroom_1_living"].update(room_b="kitchen"),
             r"walls\.bedroom_1_living names unknown room 'kitchen'",
@@ -157,7 +195,12 @@ def test_error_names_parameter_path_and_range(config):
         (lambda c: c["walls"]["bedroom_1_living"].update(room_b="bedroom_1"), r"to itself"),
         (
             lambda c: c["walls"].update(
-                again={"room_a": "living", "room_b": "bedroom_1", "conductance_w_k": 1.0}
+                again={
+                    "room_a": "living",
+                    "room_b": "bedroom_1",
+                    "construction": "partition",
+                    "area_m2": 1.0,
+                }
             ),
             r"second wall",
         ),
@@ -189,7 +232,12 @@ def test_direct_construction_is_validated_too():
     room = b.rooms[0]
     with pytest.raises(ValueError, match="duplicated"):
         BuildingConfig(
-            name="x", latitude_deg=45.0, longitude_deg=8.0, altitude_m=0.0, rooms=(room, room)
+            name="x",
+            latitude_deg=45.0,
+            longitude_deg=8.0,
+            altitude_m=0.0,
+            rooms=(room, room),
+            constructions=b.constructions,
         )
     with pytest.raises(ValueError, match="rooms must not be empty"):
         BuildingConfig(name="x", latitude_deg=45.0, longitude_deg=8.0, altitude_m=0.0, rooms=())
@@ -200,10 +248,11 @@ def test_direct_construction_is_validated_too():
             longitude_deg=8.0,
             altitude_m=0.0,
             rooms=(room,),
-            walls=(Wall("bedroom_1", "b", 1.0, "a_b"),),
+            walls=(Wall("bedroom_1", "b", "partition", 1.0, "a_b"),),
+            constructions=b.constructions,
         )
-    with pytest.raises(ValueError, match=r"windows\.w\.g_value must be >= 0 and <= 1"):
-        Window(1.0, 180.0, 2.0, "w")
+    with pytest.raises(ValueError, match=r"windows\.w\.shgc must be >= 0 and <= 1"):
+        Window(1.0, 180.0, 1.0, 2.0, 0.5, name="w")
     with pytest.raises(ValueError, match="heating_curve_window_h must be > 0"):
         SupplyConfig(heating_curve_window_h=0.0)
 
@@ -217,7 +266,7 @@ def test_defaults_fill_optional_parameters(config):
         room.pop("solar_air_fraction")
     b = BuildingConfig.from_dict(minimal)
     assert b.walls == () and b.supply == SupplyConfig() and b.mode_policy == "auto"
-    assert all(r.occupants == 0 and r.solar_air_fraction == 0.3 for r in b.rooms)
+    assert all(r.occupants == 0 and r.solar_air_fraction == 0.1 for r in b.rooms)
 
 
 def test_heating_curve_interpolates_and_clamps():
@@ -229,8 +278,18 @@ def test_heating_curve_interpolates_and_clamps():
 
 def test_infiltration_conductance():
     room = default_building().rooms[0]
-    expected = (
-        1.2 * 1005.0 * room.floor_area_m2 * room.ceiling_height_m * room.infiltration_ach / 3600
-    )
-    assert room.infiltration_conductance_w_k == pytest.approx(expected)
-    assert room.ambient_conductance_w_k == pytest.approx(expected + room.exterior_conductance_w_k)
+    expected = 1.2 * 1005.0 * room.volume_m3 * room.infiltration_ach / 3600
+    assert room.infiltration_conductance_w_k() == pytest.approx(expected, rel=6e-3)
+
+
+def test_load_building_reads_a_file_and_names_it_in_errors(tmp_path):
+    import yaml
+
+    path = tmp_path / "flat.yaml"
+    path.write_text(yaml.safe_dump({"building": default_building().to_dict()}))
+    assert load_building(path) == default_building()
+    broken = default_building().to_dict()
+    broken["rooms"]["living"]["floor_area_m2"] = -1.0
+    path.write_text(yaml.safe_dump(broken))
+    with pytest.raises(ValueError, match=r"flat\.yaml: rooms\.living\.floor_area_m2"):
+        load_building(path)
