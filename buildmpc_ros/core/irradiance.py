@@ -47,8 +47,9 @@ def glazing_iam(aoi_deg: np.ndarray, panes: int) -> np.ndarray:
     """
     from pvlib.iam import physical
 
-    aoi = np.clip(np.asarray(aoi_deg, dtype=float), 0.0, 90.0)
-    return np.asarray(physical(aoi), dtype=float) ** panes
+    aoi = np.asarray(aoi_deg, dtype=float)
+    iam = np.asarray(physical(np.clip(aoi, 0.0, 90.0)), dtype=float) ** panes
+    return np.where(aoi < 90.0, iam, 0.0)
 
 
 def diffuse_iam(tilt_deg: float, panes: int) -> tuple[float, float]:

@@ -248,3 +248,113 @@ def test_constant_weather_is_constant():
     a, g = w.mean_over(unix("2025-05-05T05:05"), 60.0, 1000)
     np.testing.assert_allclose(a, -3.5, atol=1e-9)
     np.testing.assert_allclose(g, 120.0, atol=1e-7)
+
+
+# ----------------------------------------------------------------- other formats, components
+
+EPW = resources.files("buildmpc_ros").joinpath("data", "weather", "725650TYCST.epw")
+
+
+@pytest.fixture(scope="module")
+def denver():
+    from buildmpc_ros.core.weather import load_weather
+
+    return load_weather(EPW)
+
+
+def test_epw_site_time_zone_and_figures(denver):
+    # The BESTEST notes: Denver Intl 39.83 N -104.65, UTC-7, 1650 m; dry bulb min -19.4
+    # (31 Dec hour 24), max 40.0; global horizontal irradiation 1670 kWh/(m² a).
+    assert (denver.latitude_deg, denver.longitude_deg, denver.altitude_m) == (
+        39.83,
+        -104.65,
+        1650.0,
+    )
+    assert denver.utc_offset_h == -7.0
+    assert denver.ambient_c.min() == -19.4 and denver.ambient_c.max() == 40.0
+    assert denver.ghi_w_m2.sum() / 1e3 == pytest.approx(1670.2, abs=0.5)
+    assert denver.dni_w_m2 is not None and denver.sky_temperature_c is not None
+    # Local 24:00 of 31 December is 07:00 UTC of 1 January: the coldest record wraps round.
+    cold = unix("2001-01-01T07:00")
+    assert float(denver.at(cold)[0]) == pytest.approx(-19.4)
+    # Irradiance is the mean of the hour ending at the stamp: sampled half an hour earlier.
+    assert denver.ghi_time_offset_s == -1800.0
+    # The sky is colder than the air, most of all on clear dry nights.
+    assert np.mean(denver.sky_temperature_c - denver.ambient_c) < -5.0
+
+
+def test_pvgis_keeps_beam_diffuse_and_sky(weather):
+    assert weather.dni_w_m2 is not None and weather.dhi_w_m2 is not None
+    assert weather.sky_temperature_c is not None
+    # GHI = DNI cos(zenith) + DHI to within the file's rounding, at the same instants.
+    from buildmpc_ros.core.solar import sun_position
+
+    elevation, _ = sun_position(weather.irradiance_time_s, 45.0, 8.0, 250.0)
+    up = elevation > 10.0
+    closure = weather.dni_w_m2 * np.sin(np.radians(elevation)) + weather.dhi_w_m2
+    assert np.median(np.abs(closure[up] - weather.ghi_w_m2[up])) < 10.0
+
+
+def test_tmy3_is_read_with_pvlib(tmp_path, denver):
+    # A TMY3 file written from the EPW's hours (the format of NSRDB TMY3 CSV files).
+    from buildmpc_ros.core.weather import load_weather
+
+    lines = ["725650,DENVER INTL AP,CO,-7.0,39.833,-104.65,1650"]
+    lines.append(
+        "Date (MM/DD/YYYY),Time (HH:MM),GHI (W/m^2),DNI (W/m^2),DHI (W/m^2),"
+        "Dry-bulb (C),Dew-point (C)"
+    )
+    start = np.datetime64("2001-01-01T01:00")
+    for hour in range(8760):
+        stamp = start + np.timedelta64(hour, "h")
+        text = str(stamp)
+        month, day, hh = text[5:7], text[8:10], text[11:13]
+        if hh == "00":  # TMY3 writes the last hour of a day as 24:00 of that day
+            prev = str(stamp - np.timedelta64(1, "D"))
+            month, day, hh = prev[5:7], prev[8:10], "24"
+        lines.append(f"{month}/{day}/2001,{hh}:00,{100 * (hour % 7)},{50},{20},{hour % 30},{-5}")
+    path = tmp_path / "site_TYA.CSV"
+    path.write_text("\n".join(lines) + "\n")
+    w = load_weather(path)
+    assert w.utc_offset_h == -7.0 and w.latitude_deg == 39.833
+    assert w.time_s.shape == (8760,) and w.dni_w_m2 is not None
+    # The first record (01:00 local on 1 January) is 08:00 UTC.
+    assert float(w.at(unix("2001-01-01T08:00"))[0]) == pytest.approx(0.0)
+    assert float(w.at(unix("2001-01-01T09:00"))[0]) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("hello world\n", "unknown weather format"),
+        ("LOCATION,X,,,,1,2,3,4,5\nnot an epw\n", "cannot read EPW file|8760 hourly records"),
+    ],
+)
+def test_bad_files_give_one_line(tmp_path, text, message):
+    from buildmpc_ros.core.weather import load_weather
+
+    path = tmp_path / "bad.epw"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message) as info:
+        load_weather(path)
+    assert "\n" not in str(info.value)
+
+
+def test_epw_missing_value_names_the_column(tmp_path):
+    from buildmpc_ros.core.weather import load_weather
+
+    lines = EPW.read_text().splitlines()
+    fields = lines[8 + 100].split(",")
+    fields[6] = "99.9"  # dry bulb missing
+    lines[8 + 100] = ",".join(fields)
+    path = tmp_path / "gap.epw"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ValueError, match=r"'temp_air' has a missing value at data row 101"):
+        load_weather(path)
+
+
+def test_weather_for_empty_path_is_the_packaged_year():
+    from buildmpc_ros.core.weather import weather_for
+
+    assert weather_for("").source == DEFAULT_WEATHER_FILE
+    assert weather_for(str(EPW)).source == "725650TYCST.epw"
