@@ -18,7 +18,16 @@ setup(
     license="BSD-3-Clause",
     python_requires=">=3.11,<3.12",
     packages=find_packages(include=["buildmpc_ros", "buildmpc_ros.*"]),
-    package_data={"buildmpc_ros": ["data/weather/*", "data/bestest/*", "data/buildings/*", "nodes/executables.txt", "msg/*.py", "*.so"]},
+    package_data={
+        "buildmpc_ros": [
+            "data/weather/*",
+            "data/bestest/*",
+            "data/buildings/*",
+            "nodes/executables.txt",
+            "msg/*.py",
+            "*.so",
+        ]
+    },
     zip_safe=False,
     entry_points={
         "console_scripts": [

@@ -44,7 +44,8 @@ def test_ideal_thermostat_holds_the_band(results):
 
 def test_results_are_plausible_against_the_programs(results):
     # Not a pass/fail band (the report says how far each figure is): within 35 % of the
-    # programs' mean (900 heating is the farthest, +31 %), and the physics' orderings the programs agree on.
+    # programs' mean (900 heating is the farthest, +31 %), and the orderings the programs
+    # agree on.
     refs = validation.load_references()
     for name, r in results.items():
         for metric, value in r.metrics.items():
