@@ -117,45 +117,97 @@ class CaseResult:
 def run_case(case: Case, weather: WeatherSeries | None = None) -> CaseResult:
     """Simulate one case for the typical year with its thermostat (or free-floating)."""
     weather = weather if weather is not None else load_weather(case.weather_file)
-    b = case.building
-    net = ThermalNetwork(b)
-    A, B, _, _ = net.continuous(np.zeros(net.rooms))
-    # One more input: convective heat to the (single) zone's air node, W.
-    hvac = np.zeros((net.n_x, 1))
-    hvac[0, 0] = 1.0 / net.capacity_j_k[0]
-    phi, gamma = zoh(A, np.hstack([B, hvac]), STEP_S)
-    gamma_w, gamma_q = gamma[:, :-1], gamma[:, -1]
     # 00:00 local standard time on 1 January, after the warm-up on December.
     year_start = CANONICAL_START_S - weather.utc_offset_h * HOUR_S
-    start = year_start - WARMUP_DAYS * DAY_S
-    steps = int((WARMUP_DAYS * DAY_S + 365 * DAY_S) / STEP_S)
-    w = _inputs(b, net, weather, start, steps)
-    forced = w @ gamma_w.T  # (steps, n_x) the inputs' part of each step
-    x = np.full(net.n_x, 20.0)
-    q = np.zeros(steps)
-    air = np.zeros(steps)
     ideal = case.thermostat == "ideal"
-    low, high, g = case.heating_below_c, case.cooling_above_c, gamma_q[0]
-    for k in range(steps):
-        x = phi @ x + forced[k]
-        if ideal and not low <= x[0] <= high:
-            q[k] = ((low if x[0] < low else high) - x[0]) / g
-            x = x + gamma_q * q[k]
-        air[k] = x[0]
-    per_hour = int(HOUR_S / STEP_S)
-    first = int(WARMUP_DAYS * DAY_S / STEP_S)
-    hourly_q = q[first:].reshape(-1, per_hour).mean(axis=1)
-    # The mean air temperature of an hour: trapezoid over its step ends.
-    ends = air[first - 1 :]
-    hourly_t = 0.5 * (ends[:-1] + ends[1:]).reshape(-1, per_hour).mean(axis=1)
+    bands = (case.heating_below_c, case.cooling_above_c) if ideal else None
+    power_w, air_c = ideal_loads(case.building, weather, year_start, 365, bands)
     result = CaseResult(
         name=case.name,
-        heating_w=np.maximum(hourly_q, 0.0),
-        cooling_w=np.maximum(-hourly_q, 0.0),
-        zone_c=hourly_t,
+        heating_w=np.maximum(power_w[:, 0], 0.0),
+        cooling_w=np.maximum(-power_w[:, 0], 0.0),
+        zone_c=air_c[:, 0],
     )
     result.metrics = _metrics(result, ideal)
     return result
+
+
+def ideal_loads(
+    building: BuildingConfig,
+    weather: WeatherSeries,
+    start_s: float,
+    days: int,
+    band_c: tuple[float, float] | None,
+    warmup_days: int = WARMUP_DAYS,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Hourly ideal convective loads and air temperatures of every room, valves closed.
+
+    Parameters
+    ----------
+    building, weather
+    start_s : float
+        Start of the reported period, UNIX s (the warm-up runs before it).
+    days : int
+        Length of the reported period.
+    band_c : (heating_below_c, cooling_above_c) or None
+        Thermostat band of every room; None: free-floating.
+
+    Returns
+    -------
+    power_w : (24 days, R) array
+        Hourly mean heat delivered to each room's air (negative: cooling), W.
+    air_c : (24 days, R) array
+        Hourly mean air temperatures, °C.
+    """
+    net = ThermalNetwork(building)
+    R = net.rooms
+    A, B, _, _ = net.continuous(np.zeros(R))
+    # One more input per room: convective heat to its air node, W.
+    hvac = np.zeros((net.n_x, R))
+    hvac[np.arange(R), np.arange(R)] = 1.0 / net.capacity_j_k[:R]
+    phi, gamma = zoh(A, np.hstack([B, hvac]), STEP_S)
+    gamma_w, gamma_q = gamma[:, :-R], gamma[:, -R:]
+    start = start_s - warmup_days * DAY_S
+    steps = int(round((warmup_days + days) * DAY_S / STEP_S))
+    forced = _inputs(building, net, weather, start, steps) @ gamma_w.T  # (steps, n_x)
+    x = np.full(net.n_x, 20.0)
+    q = np.zeros((steps, R))
+    air = np.zeros((steps, R))
+    for k in range(steps):
+        x = phi @ x + forced[k]
+        if band_c is not None:
+            x, q[k] = _hold_band(x, gamma_q, band_c, R)
+        air[k] = x[:R]
+    per_hour = int(HOUR_S / STEP_S)
+    first = int(round(warmup_days * DAY_S / STEP_S))
+    hourly_q = q[first:].reshape(-1, per_hour, R).mean(axis=1)
+    # The mean air temperature of an hour: trapezoid over its step ends.
+    ends = air[first - 1 :]
+    hourly_t = (0.5 * (ends[:-1] + ends[1:])).reshape(-1, per_hour, R).mean(axis=1)
+    return hourly_q, hourly_t
+
+
+def _hold_band(x, gamma_q, band_c, rooms):
+    """Powers that bring the rooms outside the band to its nearest edge at the step's end.
+
+    The rooms are coupled (a heated room warms its neighbours): the set of rooms held is
+    grown until no other room leaves the band, solving the coupled powers exactly.
+    """
+    low, high = band_c
+    held = np.zeros(rooms, dtype=bool)
+    power = np.zeros(rooms)
+    free = x.copy()
+    for _ in range(rooms):
+        outside = (free[:rooms] < low - 1e-9) | (free[:rooms] > high + 1e-9)
+        if not np.any(outside & ~held):
+            break
+        held |= outside
+        target = np.clip(free[:rooms], low, high)
+        block = gamma_q[np.ix_(held, held)]
+        power = np.zeros(rooms)
+        power[held] = np.linalg.solve(block, target[held] - x[:rooms][held])
+        free = x + gamma_q @ power
+    return free, power
 
 
 def _inputs(b: BuildingConfig, net: ThermalNetwork, weather, start: float, steps: int):
