@@ -4,11 +4,16 @@ Runs the BESTEST cases (:mod:`buildmpc_ros.core.validation`; case files in the p
 ``data/bestest``) and writes ``report.md`` with every figure beside the six example programs
 of the standard's Annex B8 and their range, PNG bar charts like the standard's figures, and
 with ``--json`` the figures keyed by case and metric as in ``results-600-900.csv``.
+
+``--apartment`` checks the project's own building instead (``results/plant/report.md``): its
+free-floating and hysteresis-baseline temperatures over a winter and a summer fortnight and its
+annual ideal heating and cooling demand per m² of floor.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 from buildmpc_ros.core import validation
@@ -57,11 +62,21 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="directory of report.md and the charts (default: %(default)s)",
     )
     parser.add_argument("--no-charts", action="store_true", help="skip the PNG charts")
+    parser.add_argument(
+        "--apartment",
+        action="store_true",
+        help="report the default apartment instead (free-floating and baseline fortnights, "
+        "annual demand); --output defaults to results/plant",
+    )
     parser.set_defaults(handler=handle)
 
 
 def handle(args: argparse.Namespace) -> int:
     from buildmpc_ros.core.weather import load_weather
+
+    if args.apartment:
+        output = args.output if args.output != Path("results/validation") else Path("results/plant")
+        return apartment_report(args.weather, output, args.json)
 
     names = [c.strip() for c in args.cases.split(",") if c.strip()]
     if not names:
@@ -201,3 +216,232 @@ def write_charts(figures, references, output: Path) -> list[str]:
         plt.close(fig)
         written.append(name)
     return written
+
+
+# ----------------------------------------------------------------- the project's apartment
+
+FORTNIGHTS = {"winter": "2025-01-10T00:00:00Z", "summer": "2025-07-10T00:00:00Z"}
+FORTNIGHT_DAYS = 14
+DEMAND_BAND_C = (20.0, 26.0)
+# SIA 380/1:2016 limit of the heating demand of new multi-family housing,
+# Q_H,li = Q_H,li0 + ΔQ_H,li A_th / A_E (kWh/m² of heated floor, reference climate).
+SIA_380_1_MFH_KWH_M2 = (13.0, 15.0)
+
+
+def apartment_report(weather_file: Path | None, output: Path, json_path: Path | None) -> int:
+    """Free-floating and baseline fortnights and the annual demand of the default apartment."""
+    from buildmpc_ros.core.config import LoopConfig
+
+    config = LoopConfig()
+    weather = config.weather(str(weather_file) if weather_file else "")
+    building = config.building
+    figures: dict = {"fortnights": {}, "annual": {}}
+    for season, start in FORTNIGHTS.items():
+        figures["fortnights"][season] = {
+            "free_floating": _free_floating(building, weather, start),
+            "baseline": _baseline(config, weather, start),
+        }
+        if season == "winter":
+            # The same blind rule acting all year (an occupant lowering the blinds against
+            # the low winter sun): what winter shading would change.
+            shaded = dataclasses.replace(
+                config, building=dataclasses.replace(building, blinds_season_above_c=-30.0)
+            )
+            figures["fortnights"][season]["baseline_blinds_all_year"] = _baseline(
+                shaded, weather, start
+            )
+        print(f"{season}: done")
+    figures["annual"] = _annual_demand(building, weather)
+    output.mkdir(parents=True, exist_ok=True)
+    (output / "report.md").write_text(_render_apartment(figures, building, weather), "utf-8")
+    if json_path:
+        write_json(json_path, figures)
+    print(f"wrote {output / 'report.md'}")
+    return 0
+
+
+def _room_stats(names, temperature_c) -> dict:
+    return {
+        name: {
+            "min_c": float(temperature_c[:, i].min()),
+            "mean_c": float(temperature_c[:, i].mean()),
+            "max_c": float(temperature_c[:, i].max()),
+        }
+        for i, name in enumerate(names)
+    }
+
+
+def _free_floating(building, weather, start: str) -> dict:
+    """Hourly mean air temperatures with the valves closed (the plant alone)."""
+    import numpy as np
+
+    from buildmpc_ros.core.config import parse_time
+    from buildmpc_ros.core.plant import ThermalPlant
+    from buildmpc_ros.core.units import HOUR_S
+
+    start_s = parse_time(start)
+    # A week before the fortnight lets the initial temperature fade.
+    plant = ThermalPlant(building, weather, start_s - 7 * 86400.0)
+    per_hour = int(HOUR_S / building.raw_step_s)
+    closed = np.zeros(len(building.rooms), dtype=bool)
+    for _ in range(7 * 24 * per_hour):
+        plant.step(closed)
+    hourly = []
+    for _ in range(FORTNIGHT_DAYS * 24):
+        hourly.append(np.mean([plant.step(closed).air_temperature_c for _ in range(per_hour)], 0))
+    return _room_stats(building.room_names, np.array(hourly))
+
+
+def _baseline(config, weather, start: str) -> dict:
+    """The hysteresis baseline in the core loop (the ROS graph gives the same run)."""
+    import numpy as np
+
+    from buildmpc_ros.core.baseline import BaselineController
+    from buildmpc_ros.core.config import parse_time
+    from buildmpc_ros.core.simulation import simulate
+    from buildmpc_ros.tools.report import comfort_bounds, run_kpis
+
+    result = simulate(
+        config, BaselineController(config), parse_time(start), FORTNIGHT_DAYS, weather=weather
+    )
+    data = result.dataset
+    kpis = run_kpis(data, config.comfort)
+    lower, upper = comfort_bounds(data, config.comfort)
+    temperature = np.asarray(data.temperature_c, dtype=float)
+    hours = config.step_s / 3600.0
+    above = np.nansum(np.maximum(temperature - upper, 0.0), axis=0) * hours
+    below = np.nansum(np.maximum(lower - temperature, 0.0), axis=0) * hours
+    stats = _room_stats(config.room_names, np.nan_to_num(temperature, nan=np.nanmean(temperature)))
+    for i, name in enumerate(config.room_names):
+        stats[name].update(
+            heating_kwh=float(kpis.heating_energy_kwh[i]),
+            cooling_kwh=float(kpis.cooling_energy_kwh[i]),
+            violation_above_kh=float(above[i]),
+            violation_below_kh=float(below[i]),
+        )
+    return stats
+
+
+def _annual_demand(building, weather) -> dict:
+    """Ideal convective heating below 20 °C and cooling above 26 °C over the typical year."""
+    from buildmpc_ros.core.units import HOUR_S
+    from buildmpc_ros.core.weather import CANONICAL_START_S
+
+    start = CANONICAL_START_S - building.schedule_utc_offset_h * HOUR_S
+    power_w, _ = validation.ideal_loads(building, weather, start, 365, DEMAND_BAND_C)
+    floor = sum(r.floor_area_m2 for r in building.rooms)
+    heating = power_w.clip(min=0.0).sum(axis=0) / 1e3
+    cooling = (-power_w).clip(min=0.0).sum(axis=0) / 1e3
+    out = {
+        name: {
+            "heating_kwh_m2": float(heating[i] / room.floor_area_m2),
+            "cooling_kwh_m2": float(cooling[i] / room.floor_area_m2),
+        }
+        for i, (name, room) in enumerate(zip(building.room_names, building.rooms, strict=True))
+    }
+    out["unit"] = {
+        "heating_kwh_m2": float(heating.sum() / floor),
+        "cooling_kwh_m2": float(cooling.sum() / floor),
+    }
+    return out
+
+
+def _sia_limit_kwh_m2(building) -> tuple[float, float]:
+    """The SIA 380/1 limit for this unit: its envelope to outdoor air over its floor area."""
+    envelope = sum(
+        s.area_m2 for r in building.rooms for s in r.surfaces if s.boundary == "outside"
+    ) + sum(w.area_m2 for r in building.rooms for w in r.windows)
+    floor = sum(r.floor_area_m2 for r in building.rooms)
+    base, per_ratio = SIA_380_1_MFH_KWH_M2
+    return base + per_ratio * envelope / floor, envelope / floor
+
+
+def _render_apartment(figures, building, weather) -> str:
+    lines = [
+        "# The apartment plant: free-floating, baseline and annual demand",
+        "",
+        "Written by `buildmpc validate --apartment`. Building: the package's "
+        "`data/buildings/umar_like_apartment.yaml` (constructions and their sources are "
+        f"documented there); weather: {weather.source}.",
+        "",
+    ]
+    for season, runs in figures["fortnights"].items():
+        start = FORTNIGHTS[season][:10]
+        lines += [f"## {season.capitalize()} fortnight from {start}", ""]
+        rows = []
+        for name in building.room_names:
+            ff, base = runs["free_floating"][name], runs["baseline"][name]
+            rows.append(
+                [
+                    name,
+                    f"{ff['min_c']:.1f} / {ff['mean_c']:.1f} / {ff['max_c']:.1f}",
+                    f"{base['min_c']:.1f} / {base['mean_c']:.1f} / {base['max_c']:.1f}",
+                    format_number(base["heating_kwh"]),
+                    format_number(base["cooling_kwh"]),
+                    format_number(base["violation_below_kh"]),
+                    format_number(base["violation_above_kh"]),
+                ]
+            )
+        lines += [
+            markdown_table(
+                [
+                    "room",
+                    "free-floating min / mean / max °C (hourly means)",
+                    "baseline min / mean / max °C (30-min readings)",
+                    "baseline heating kWh",
+                    "cooling kWh",
+                    "below bounds K·h",
+                    "above bounds K·h",
+                ],
+                rows,
+            ),
+            "",
+        ]
+        if "baseline_blinds_all_year" in runs:
+            shaded = runs["baseline_blinds_all_year"]
+            rows = [
+                [
+                    name,
+                    f"{shaded[name]['min_c']:.1f} / {shaded[name]['mean_c']:.1f} / "
+                    f"{shaded[name]['max_c']:.1f}",
+                    format_number(shaded[name]["heating_kwh"]),
+                    format_number(shaded[name]["violation_below_kh"]),
+                    format_number(shaded[name]["violation_above_kh"]),
+                ]
+                for name in building.room_names
+            ]
+            lines += [
+                "With the blind rule acting all year (`blinds_season_above_c: -30`: the blinds "
+                "also close against the winter sun above the windows' threshold):",
+                "",
+                markdown_table(
+                    [
+                        "room",
+                        "baseline min / mean / max °C",
+                        "heating kWh",
+                        "below K·h",
+                        "above K·h",
+                    ],
+                    rows,
+                ),
+                "",
+            ]
+    annual = figures["annual"]
+    limit, ratio = _sia_limit_kwh_m2(building)
+    rows = [
+        [name, format_number(v["heating_kwh_m2"]), format_number(v["cooling_kwh_m2"])]
+        for name, v in annual.items()
+    ]
+    lines += [
+        "## Annual demand (ideal convective heating below 20 °C, cooling above 26 °C)",
+        "",
+        markdown_table(["room", "heating kWh/m²", "cooling kWh/m²"], rows),
+        "",
+        f"Typology figure: the SIA 380/1:2016 limit of the heating demand of new multi-family "
+        f"housing, Q_H,li = {SIA_380_1_MFH_KWH_M2[0]:g} + {SIA_380_1_MFH_KWH_M2[1]:g} A_th/A_E "
+        f"kWh/m², is {limit:.0f} kWh/m² for this unit (A_th/A_E = {ratio:.2f}, envelope to "
+        "outdoor air over heated floor), at the standard's reference climate (Zürich) and "
+        "standard use; the figure above is this weather file's year with this unit's gains.",
+        "",
+    ]
+    return "\n".join(lines) + "\n"
