@@ -20,8 +20,10 @@ ISO 6946 surface resistance. Windows: their U (with surface resistances) joins t
 the inner pane node through ``1/U - R_si``. Transmitted solar: ``solar_air_fraction`` heats
 the air, the beam falls on the floor surfaces (absorbed by their inside absorptance), the
 diffuse and the reflected beam spread over all inner faces in proportion to area times
-absorptance; the share falling on windows leaves the room. What the panes absorb enters the
-inner pane node.
+absorptance (the "interior solar absorptance" weighting of EnergyPlus's full interior
+distribution), a window counting with its diffuse transmittance plus absorptance: the
+transmitted part leaves the room, the absorbed part and what the panes absorb of the incoming
+sun enter the inner pane node.
 
 Massless nodes are eliminated (Schur complement), leaving ``x' = A(u) x + B(u) w`` on the
 nodes with capacity; the valves u only change the panel rows. It is discretised exactly with
@@ -41,6 +43,7 @@ from buildmpc_ros.core.constructions import (
     discretise,
     inside_convection_w_m2k,
 )
+from buildmpc_ros.core.irradiance import diffuse_iam
 
 WATER_CP_J_KGK = 4186.0
 """Specific heat capacity of the loop water, J/(kg K)."""
@@ -181,6 +184,8 @@ class _RoomNodes:
         self.air, self.panel, self.star = air, panel, star
         self.faces: list[tuple[int, float, float, bool]] = []  # node, area, α, is floor
         self.window_area = 0.0
+        # Window panes seen from inside: node, area, diffuse transmittance and absorptance.
+        self.panes: list[tuple[int, float, float, float]] = []
 
 
 def _face_to_room(b: _Builder, nodes: _RoomNodes, face: int, tilt, construction, area, inner):
@@ -236,6 +241,10 @@ def _add_room(b, layout, building, index, room: Room, nodes: _RoomNodes) -> None
         b.bound(pane, W_AMB, window.area_m2 / r_rest, "ambient")
         b.feed(pane, layout.glass + k, 1.0, "solar")
         nodes.window_area += window.area_m2
+        # Diffuse light from the room: transmitted out, or absorbed in the panes.
+        iam = diffuse_iam(window.tilt_deg, window.panes)[0] * (1.0 - window.frame_fraction)
+        tau, absorbed = window.transmittance * iam, (window.shgc - window.transmittance) * iam
+        nodes.panes.append((pane, window.area_m2, tau, absorbed))
 
 
 def _distribute_solar(b: _Builder, layout: InputLayout, index: int, room: Room, nodes) -> None:
@@ -253,12 +262,15 @@ def _distribute_solar(b: _Builder, layout: InputLayout, index: int, room: Room, 
         b.feed(node, beam, share, "solar")
         absorbed += share
     reflected = (1.0 - f_air) - absorbed
-    # Diffuse light is absorbed in proportion to area x absorptance; windows let it out.
-    pool = sum(area * alpha for _, area, alpha, _ in nodes.faces) + nodes.window_area
+    # Diffuse light is absorbed in proportion to area x absorptance; a window's share is its
+    # area x (diffuse transmittance + absorptance): the transmitted part leaves the room.
+    targets = [(node, area * alpha) for node, area, alpha, _ in nodes.faces]
+    targets += [(pane, area * absorbed) for pane, area, _, absorbed in nodes.panes]
+    pool = sum(w for _, w in targets) + sum(area * tau for _, area, tau, _ in nodes.panes)
     if pool > 0.0:
-        for node, area, alpha, _ in nodes.faces:
-            b.feed(node, diffuse, (1.0 - f_air) * area * alpha / pool, "solar")
-            b.feed(node, beam, reflected * area * alpha / pool, "solar")
+        for node, weight in targets:
+            b.feed(node, diffuse, (1.0 - f_air) * weight / pool, "solar")
+            b.feed(node, beam, reflected * weight / pool, "solar")
 
 
 class ThermalNetwork:

@@ -277,11 +277,11 @@ def _free_floating(building, weather, start: str) -> dict:
 
     from buildmpc_ros.core.config import parse_time
     from buildmpc_ros.core.plant import ThermalPlant
-    from buildmpc_ros.core.units import HOUR_S
+    from buildmpc_ros.core.units import DAY_S, HOUR_S
 
     start_s = parse_time(start)
     # A week before the fortnight lets the initial temperature fade.
-    plant = ThermalPlant(building, weather, start_s - 7 * 86400.0)
+    plant = ThermalPlant(building, weather, start_s - 7 * DAY_S)
     per_hour = int(HOUR_S / building.raw_step_s)
     closed = np.zeros(len(building.rooms), dtype=bool)
     for _ in range(7 * 24 * per_hour):
@@ -299,6 +299,7 @@ def _baseline(config, weather, start: str) -> dict:
     from buildmpc_ros.core.baseline import BaselineController
     from buildmpc_ros.core.config import parse_time
     from buildmpc_ros.core.simulation import simulate
+    from buildmpc_ros.core.units import HOUR_S
     from buildmpc_ros.tools.report import comfort_bounds, run_kpis
 
     result = simulate(
@@ -308,7 +309,7 @@ def _baseline(config, weather, start: str) -> dict:
     kpis = run_kpis(data, config.comfort)
     lower, upper = comfort_bounds(data, config.comfort)
     temperature = np.asarray(data.temperature_c, dtype=float)
-    hours = config.step_s / 3600.0
+    hours = config.step_s / HOUR_S
     above = np.nansum(np.maximum(temperature - upper, 0.0), axis=0) * hours
     below = np.nansum(np.maximum(lower - temperature, 0.0), axis=0) * hours
     stats = _room_stats(config.room_names, np.nan_to_num(temperature, nan=np.nanmean(temperature)))
