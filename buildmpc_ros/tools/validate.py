@@ -93,11 +93,109 @@ def handle(args: argparse.Namespace) -> int:
     charts = [] if args.no_charts else write_charts(figures, references, args.output)
     weather_name = args.weather.name if args.weather else None
     report = render_report(figures, references, charts, cases, weather_name)
+    sensitive = [c for c in cases if c.name in SENSITIVITY_CASES]
+    if sensitive:
+        report += render_sensitivity(sensitivity(sensitive, weather), references)
     (args.output / "report.md").write_text(report, encoding="utf-8")
     if args.json:
         write_json(args.json, figures)
     print(f"wrote {args.output / 'report.md'}")
     return 0
+
+
+SENSITIVITY_CASES = {
+    "600": "annual_heating",
+    "600FF": "mean_zone_temp_hourly_integrated",
+    "900": "annual_heating",
+}
+
+
+def _variants(case) -> dict:
+    """Inputs the source does not fix, each changed alone (none is used for the results)."""
+    b = case.building
+
+    def windows(**changes):
+        rooms = tuple(
+            dataclasses.replace(
+                r, windows=tuple(dataclasses.replace(w, **changes) for w in r.windows)
+            )
+            for r in b.rooms
+        )
+        return dataclasses.replace(b, rooms=rooms)
+
+    u = b.rooms[0].windows[0].u_w_m2k
+    return {
+        "window U - 0.3 W/(m² K)": (windows(u_w_m2k=u - 0.3), False),
+        "air density at sea level": (dataclasses.replace(b, altitude_m=0.0), False),
+        "no long-wave exchange with the sky": (b, True),
+    }
+
+
+def sensitivity(cases, weather) -> list[tuple[str, str, str, float, float]]:
+    """(case, metric, variant, baseline value, changed value) for each variant."""
+    rows = []
+    for case in cases:
+        metric = SENSITIVITY_CASES[case.name]
+        own = weather if weather is not None else _load(case)
+        base = validation.run_case(case, own).metrics[metric]
+        for label, (building, no_sky) in _variants(case).items():
+            varied = own
+            if no_sky:
+                varied = dataclasses.replace(own, sky_temperature_c=own.ambient_c.copy())
+            changed = dataclasses.replace(case, building=building)
+            value = validation.run_case(changed, varied).metrics[metric]
+            rows.append((case.name, metric, label, base, value))
+    return rows
+
+
+def _load(case):
+    from buildmpc_ros.core.weather import load_weather
+
+    return load_weather(case.weather_file)
+
+
+def render_sensitivity(rows, references) -> str:
+    table = []
+    for case, metric, label, base, value in rows:
+        ref = references.get((case, metric))
+        off = validation.outside_range(value, ref) if ref else float("nan")
+        table.append(
+            [
+                case,
+                validation.METRICS[metric][1],
+                label,
+                format_number(base),
+                format_number(value),
+                f"{value - base:+.3g}",
+                "inside" if off == 0.0 else f"{off:+.3g}",
+            ]
+        )
+    lines = [
+        "## Why figures lie outside: sensitivity to what the source does not fix",
+        "",
+        "The results above use the documented methods of `CASES.md` and were not adjusted. "
+        "The figures outside the range lie on the side of a zone that loses somewhat more "
+        "heat than the programs' (more heating, less cooling, a cooler free float). Each row "
+        "changes one input that the BESTEST source leaves open and reruns the case:",
+        "",
+        markdown_table(
+            ["case", "figure", "changed", "as reported", "changed to", "difference", "vs range"],
+            table,
+        ),
+        "",
+        "Reading: the window's U is the input the source does not give (2.9 W/(m² K) is an "
+        "estimate from the pane data with ISO 6946 surface resistances; the programs derive "
+        "it from the panes with their own, variable surface coefficients); a U lower by "
+        "0.3 W/(m² K) alone moves the figures by about their distance to the range. The "
+        "long-wave exchange with the sky is modelled by the programs too: the row shows its "
+        "size, not an option. Air at sea-level density (a fixed density, as some programs "
+        "take) moves the figures away from the range, so the site's pressure used here is "
+        "not the cause. The constant ISO 6946 surface coefficients, where the programs use "
+        "dynamic convection and radiation models, are the remaining difference the source "
+        "leaves open.",
+        "",
+    ]
+    return "\n".join(lines)
 
 
 def comparison_rows(figures, references) -> list[list]:
