@@ -108,6 +108,11 @@ def _series(path, data, month, day, hour_end, meta, sky, albedo) -> WeatherSerie
     )
 
 
+def _first_line(exc: Exception) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
 def load_epw(path: str | Path) -> WeatherSeries:
     """Read an EnergyPlus weather file (EPW) with :func:`pvlib.iotools.read_epw`.
 
@@ -124,8 +129,10 @@ def load_epw(path: str | Path) -> WeatherSeries:
     path = Path(path)
     try:
         data, meta = read_epw(str(path))
+    except KeyError as exc:
+        raise ValueError(f"cannot read EPW file {path}: LOCATION line lacks {exc}") from None
     except Exception as exc:  # pvlib/pandas raise assorted parser errors on malformed files
-        raise ValueError(f"cannot read EPW file {path}: {str(exc).splitlines()[0]}") from None
+        raise ValueError(f"cannot read EPW file {path}: {_first_line(exc)}") from None
     for name, missing in _EPW_MISSING.items():
         _finite(path, name, data[name], missing)
     meta = {"tz": meta["TZ"], **{k: meta[k] for k in ("latitude", "longitude", "altitude")}}
@@ -154,7 +161,7 @@ def load_tmy3(path: str | Path) -> WeatherSeries:
     try:
         data, meta = read_tmy3(str(path), map_variables=True)
     except Exception as exc:  # pvlib/pandas raise assorted parser errors on malformed files
-        raise ValueError(f"cannot read TMY3 file {path}: {str(exc).splitlines()[0]}") from None
+        raise ValueError(f"cannot read TMY3 file {path}: {_first_line(exc)}") from None
     for name in ("temp_air", "ghi", "dni", "dhi", "temp_dew"):
         if name not in data.columns:
             raise ValueError(f"{path}: column {name!r} missing")

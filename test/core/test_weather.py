@@ -358,3 +358,16 @@ def test_weather_for_empty_path_is_the_packaged_year():
 
     assert weather_for("").source == DEFAULT_WEATHER_FILE
     assert weather_for(str(EPW)).source == "725650TYCST.epw"
+
+
+def test_loop_config_reads_the_buildings_weather_file():
+    import dataclasses
+
+    from buildmpc_ros.core.building import default_building
+    from buildmpc_ros.core.config import LoopConfig
+
+    config = LoopConfig(building=dataclasses.replace(default_building(), weather_file=str(EPW)))
+    assert config.weather().source == "725650TYCST.epw"
+    # A node's own weather_file parameter takes precedence.
+    assert config.weather(str(weather_file())).source == DEFAULT_WEATHER_FILE
+    assert LoopConfig().weather().source == DEFAULT_WEATHER_FILE
