@@ -114,8 +114,11 @@ class PlantStep:
         ``MODE_HEATING`` or ``MODE_COOLING``.
     ambient_c, ghi_w_m2 : float
         Mean ambient temperature (°C) and global horizontal irradiance (W/m²) over the step.
-    solar_gain_w, internal_gain_w : (R,) arrays
-        Mean solar and internal gains over the step, W.
+    solar_gain_w : (R,) array
+        Mean solar heat through the windows absorbed in the room over the step (what the
+        room keeps of the transmitted and pane-absorbed sun), W.
+    internal_gain_w : (R,) array
+        Mean internal gains over the step, W.
     energy_flows_j : dict of str to (R,) array
         Heat into each room over the step per category (:data:`FLOW_NAMES`), J.
 
@@ -224,7 +227,7 @@ class ThermalPlant:
 
     @property
     def state(self) -> np.ndarray:
-        """Copy of the true state ``[T_a (R), T_m (R), T_p (R)]``, °C."""
+        """Copy of the true state: air (R), panels (R), then the construction nodes, °C."""
         return self._x.copy()
 
     @property
