@@ -508,9 +508,10 @@ class ThermalPlant:
         """Predict the room air temperatures over a forecast horizon, affine in the duty cycles.
 
         The oracle model of MPC: it starts from the TRUE current state and uses the plant's
-        own equations, discretised exactly, with the forecast ambient temperature and GHI
-        (solar gains with exact sun positions, averaged over each step) and the nominal
-        occupancy schedule. A duty ``d[j, m]`` is realised as pulse-width modulation: room m's
+        own equations, discretised exactly, with the forecast ambient temperature, the solar
+        inputs of the plant's own irradiance model scaled by the forecast's GHI over the
+        true GHI of each step (exact for a perfect forecast) and the nominal occupancy
+        schedule. A duty ``d[j, m]`` is realised as pulse-width modulation: room m's
         valve open for the first ``d[j, m] forecast.step_s`` of step j, then closed. The
         hydronic power ``b ṁ c ε (T_sup - T_p)`` makes the temperatures a nonlinear (concave)
         function of the duties; the affine model is one of two linearisations:
