@@ -500,6 +500,11 @@ def load_pvgis_tmy(path: str | Path) -> WeatherSeries:
         row = mismatch[0]
         raise ValueError(f"{path}: data row {row} ({index[row]}) is not hour {row} of a year")
     inputs = meta.get("inputs", {}) if isinstance(meta, dict) else {}
+    return _pvgis_series(path, data, inputs)
+
+
+def _pvgis_series(path: Path, data, inputs: dict) -> WeatherSeries:
+    """The series of a checked PVGIS table (8760 rows on the canonical year)."""
     offset_h = float(inputs.get("irradiance time offset", 0.0) or 0.0)
     has_components = "dni" in data.columns and "dhi" in data.columns
 

@@ -455,6 +455,72 @@ def _sia_limit_kwh_m2(building) -> tuple[float, float]:
     return base + per_ratio * envelope / floor, envelope / floor
 
 
+def _render_fortnight(season: str, runs: dict, names: list[str]) -> list[str]:
+    """Tables of one fortnight: free-floating and baseline per room (and shaded variant)."""
+    lines: list[str] = []
+    start = FORTNIGHTS[season][:10]
+    lines += [f"## {season.capitalize()} fortnight from {start}", ""]
+    rows = []
+    for name in names:
+        ff, base = runs["free_floating"][name], runs["baseline"][name]
+        rows.append(
+            [
+                name,
+                f"{ff['min_c']:.1f} / {ff['mean_c']:.1f} / {ff['max_c']:.1f}",
+                f"{base['min_c']:.1f} / {base['mean_c']:.1f} / {base['max_c']:.1f}",
+                format_number(base["heating_kwh"]),
+                format_number(base["cooling_kwh"]),
+                format_number(base["violation_below_kh"]),
+                format_number(base["violation_above_kh"]),
+            ]
+        )
+    lines += [
+        markdown_table(
+            [
+                "room",
+                "free-floating min / mean / max °C (hourly means)",
+                "baseline min / mean / max °C (30-min readings)",
+                "baseline heating kWh",
+                "cooling kWh",
+                "below bounds K·h",
+                "above bounds K·h",
+            ],
+            rows,
+        ),
+        "",
+    ]
+    if "baseline_blinds_all_year" in runs:
+        shaded = runs["baseline_blinds_all_year"]
+        rows = [
+            [
+                name,
+                f"{shaded[name]['min_c']:.1f} / {shaded[name]['mean_c']:.1f} / "
+                f"{shaded[name]['max_c']:.1f}",
+                format_number(shaded[name]["heating_kwh"]),
+                format_number(shaded[name]["violation_below_kh"]),
+                format_number(shaded[name]["violation_above_kh"]),
+            ]
+            for name in names
+        ]
+        lines += [
+            "With the blind rule acting all year (`blinds_season_above_c: -30`: the blinds "
+            "also close against the winter sun above the windows' threshold):",
+            "",
+            markdown_table(
+                [
+                    "room",
+                    "baseline min / mean / max °C",
+                    "heating kWh",
+                    "below K·h",
+                    "above K·h",
+                ],
+                rows,
+            ),
+            "",
+        ]
+    return lines
+
+
 def _render_apartment(figures, building, weather) -> str:
     lines = [
         "# The apartment plant: free-floating, baseline and annual demand",
@@ -465,66 +531,7 @@ def _render_apartment(figures, building, weather) -> str:
         "",
     ]
     for season, runs in figures["fortnights"].items():
-        start = FORTNIGHTS[season][:10]
-        lines += [f"## {season.capitalize()} fortnight from {start}", ""]
-        rows = []
-        for name in building.room_names:
-            ff, base = runs["free_floating"][name], runs["baseline"][name]
-            rows.append(
-                [
-                    name,
-                    f"{ff['min_c']:.1f} / {ff['mean_c']:.1f} / {ff['max_c']:.1f}",
-                    f"{base['min_c']:.1f} / {base['mean_c']:.1f} / {base['max_c']:.1f}",
-                    format_number(base["heating_kwh"]),
-                    format_number(base["cooling_kwh"]),
-                    format_number(base["violation_below_kh"]),
-                    format_number(base["violation_above_kh"]),
-                ]
-            )
-        lines += [
-            markdown_table(
-                [
-                    "room",
-                    "free-floating min / mean / max °C (hourly means)",
-                    "baseline min / mean / max °C (30-min readings)",
-                    "baseline heating kWh",
-                    "cooling kWh",
-                    "below bounds K·h",
-                    "above bounds K·h",
-                ],
-                rows,
-            ),
-            "",
-        ]
-        if "baseline_blinds_all_year" in runs:
-            shaded = runs["baseline_blinds_all_year"]
-            rows = [
-                [
-                    name,
-                    f"{shaded[name]['min_c']:.1f} / {shaded[name]['mean_c']:.1f} / "
-                    f"{shaded[name]['max_c']:.1f}",
-                    format_number(shaded[name]["heating_kwh"]),
-                    format_number(shaded[name]["violation_below_kh"]),
-                    format_number(shaded[name]["violation_above_kh"]),
-                ]
-                for name in building.room_names
-            ]
-            lines += [
-                "With the blind rule acting all year (`blinds_season_above_c: -30`: the blinds "
-                "also close against the winter sun above the windows' threshold):",
-                "",
-                markdown_table(
-                    [
-                        "room",
-                        "baseline min / mean / max °C",
-                        "heating kWh",
-                        "below K·h",
-                        "above K·h",
-                    ],
-                    rows,
-                ),
-                "",
-            ]
+        lines += _render_fortnight(season, runs, building.room_names)
     annual = figures["annual"]
     limit, ratio = _sia_limit_kwh_m2(building)
     rows = [
