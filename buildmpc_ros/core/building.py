@@ -234,7 +234,7 @@ class Room:
     windows : tuple of Window
     furniture_capacity_j_m2k : float
         Heat capacity of furniture and contents lumped with the air, per m² of floor; the
-        default 10 kJ/(m² K) is ISO 52016-1:2017 Table B.17.
+        default 10 kJ/(m² K) is the ISO 52016-1:2017 default (Annex B).
     panel_capacity_j_k : float
         Heat capacity of the ceiling panel with its water, J/K.
     panel_room_conductance_w_k : float
@@ -257,7 +257,7 @@ class Room:
         Convective share of the internal gains, the rest is radiated to the surfaces.
     solar_air_fraction : float
         Share of the transmitted solar gain that heats the air directly (furniture, light
-        contents); ISO 52016-1 Table B.17: 0.1.
+        contents); the ISO 52016-1 default (Annex B) is 0.1.
     """
 
     name: str

@@ -16,7 +16,7 @@ Nodes without capacity (between two no-mass layers, the faces of a no-mass layer
 air) are eliminated algebraically by the network (:mod:`buildmpc_ros.core.plant`).
 
 Surface coefficients (:func:`inside_convection_w_m2k` and constants below) follow
-ISO 6946:2017 Table 7 / ISO 52016-1:2017 Table 25: convective inside 2.5 W/(m² K) for
+ISO 6946:2017 (Annex C) and the defaults of ISO 52016-1:2017: convective inside 2.5 W/(m² K) for
 walls (horizontal heat flow), 5.0 for ceilings and roofs (heat flow upwards), 0.7 for floors
 (downwards); outside convection 20 W/(m² K) (wind 4 m/s); radiative coefficients
 ε h_r0 with the black-body coefficient h_r0 = 5.13 W/(m² K) (4 σ T³ at 10 °C). The long-wave

@@ -8,7 +8,7 @@ Nodes of room r (:class:`ThermalNetwork`):
   :func:`buildmpc_ros.core.constructions.discretise`;
 - massless nodes: the inner pane of each window, and a radiant "star" node. Each inner face
   exchanges long-wave radiation with the star node through ``h_ri A``; this is exactly the
-  ISO 52016-1 (6.5.6.3) exchange ``h_ri A_i A_j / ΣA (T_i - T_j)`` between every pair of
+  ISO 52016-1 exchange ``h_ri A_i A_j / ΣA (T_i - T_j)`` between every pair of
   surfaces. The radiative shares of the internal gains and of the panel enter the star node,
   so they spread over the surfaces by area as in ISO 52016-1.
 

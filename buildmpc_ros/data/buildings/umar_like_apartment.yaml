@@ -7,16 +7,16 @@
 # Constructions: timber-frame and timber-joist elements of Swiss new build, insulated to the
 # limit U-values of SIA 380/1:2016 for elements against outdoor air (0.17 W/(m² K) opaque,
 # 1.0 W/(m² K) windows). Layer properties (conductivity, density, specific heat) are the
-# design values of ISO 10456:2007 Table 3 and EN 12524 for the materials named. Per element
+# design values of ISO 10456:2007 and EN 12524 for the materials named. Per element
 # (with ISO 6946 wall surface resistances): exterior wall U 0.15, party wall 0.31, partition
 # 0.48, floor/ceiling to the neighbouring units 0.22 W/(m² K).
 # Windows: triple glazing with low-e coatings, U_w 1.0 W/(m² K) (SIA 380/1 limit), glazing
 # g 0.50 and direct solar transmittance 0.42 (typical EN 410 values of such glazing), frame
 # 25 % of the window area. External venetian blinds, shading factor F_c 0.25 (DIN 4108-2:2013
-# Table 7, louvres at 45°), closed in the warm season (48 h mean outdoor temperature above
+# value for external louvres at 45°), closed in the warm season (48 h mean outdoor temperature above
 # 18 °C, the cooling-mode threshold) while more than 150 W/m² fall on the window.
 # Gains: 80 W per person, bedrooms occupied 22:00-07:00, living 18:00-22:00 (local time UTC+1),
-# small continuous appliance loads; furniture 10 kJ/(m² K) of floor (ISO 52016-1 Table B.17).
+# small continuous appliance loads; furniture 10 kJ/(m² K) of floor (the ISO 52016-1 default).
 # Ceiling panels on 40 % of the ceiling: 12 kJ/(m² K) (metal and water), panel-to-room 8
 # W/(m² K), water-to-panel 25 W/(m² K) (panel product data), design flows 0.05 kg/s
 # (bedrooms) and 0.13 kg/s (living).
