@@ -26,6 +26,7 @@ SUBCOMMAND_MODULES = (
     "buildmpc_ros.tools.fault_report",
     "buildmpc_ros.tools.soak",
     "buildmpc_ros.tools.bench",
+    "buildmpc_ros.tools.validate",
 )
 
 
