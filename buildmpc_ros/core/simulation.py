@@ -35,7 +35,7 @@ from buildmpc_ros.core.pwm import PwmConfig, PwmDriver
 from buildmpc_ros.core.sensing import RoomStateAggregator
 from buildmpc_ros.core.types import MODE_OFF, Dataset
 from buildmpc_ros.core.units import DAY_S
-from buildmpc_ros.core.weather import WeatherSeries, default_weather
+from buildmpc_ros.core.weather import WeatherSeries
 
 
 @dataclass
@@ -70,7 +70,7 @@ def simulate(
     # Long on purpose: one raw step of the node graph, in the order the lock step imposes, reads
     # top to bottom here; split into helpers, that order and the state the nodes share (meter
     # mode, supply sums, the last RoomEnergy) would be spread over several functions.
-    weather = weather if weather is not None else default_weather()
+    weather = weather if weather is not None else config.weather()  # as the nodes read it
     building = config.building
     rooms = config.room_names
     plant = ThermalPlant(building, weather, start_s, seed=seed)
