@@ -52,6 +52,22 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_a3df29a00d1624627d1ed34972be5473e0db390e0ac15135cf70ed920916c20c
     message_count: 96
   - topic_metadata:
+      name: /diagnostics
+      type: diagnostic_msgs/msg/DiagnosticArray
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline: *id001
+        lifespan: *id002
+        liveliness: automatic
+        liveliness_lease_duration: *id003
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
+    message_count: 0
+  - topic_metadata:
       name: /mpc/plan
       type: buildmpc_ros/msg/MpcPlan
       serialization_format: cdr

@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 86340000000000
   starting_time:
     nanoseconds_since_epoch: 1736467200000000000
-  message_count: 11759
+  message_count: 11761
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -51,6 +51,22 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a3df29a00d1624627d1ed34972be5473e0db390e0ac15135cf70ed920916c20c
     message_count: 48
+  - topic_metadata:
+      name: /diagnostics
+      type: diagnostic_msgs/msg/DiagnosticArray
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline: *id001
+        lifespan: *id002
+        liveliness: automatic
+        liveliness_lease_duration: *id003
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
+    message_count: 2
   - topic_metadata:
       name: /mpc/plan
       type: buildmpc_ros/msg/MpcPlan
@@ -237,6 +253,6 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 1736467200000000000
     duration:
       nanoseconds: 86340000000000
-    message_count: 11759
+    message_count: 11761
   custom_data: {}
   ros_distro: kilted

@@ -21,7 +21,10 @@ BAGS = sorted(
 def _plain(value):
     """A decoded message (any library's classes) as nested plain Python values."""
     if hasattr(value, "get_fields_and_field_types"):  # rclpy's generated classes
-        return {name: _plain(getattr(value, name)) for name in value.get_fields_and_field_types()}
+        return {
+            name: _octet(getattr(value, name)) if kind == "octet" else _plain(getattr(value, name))
+            for name, kind in value.get_fields_and_field_types().items()
+        }
     if hasattr(value, "__slots__") or hasattr(value, "__dataclass_fields__"):
         fields = getattr(value, "__dataclass_fields__", None) or value.__slots__
         return {
@@ -36,6 +39,11 @@ def _plain(value):
     if isinstance(value, (list, tuple)):
         return [_plain(v) for v in value]
     return value
+
+
+def _octet(value: bytes) -> int:
+    """A ``byte`` scalar (DiagnosticStatus.level): rclpy gives one byte, the others an int."""
+    return value[0]
 
 
 @pytest.mark.parametrize("bag", BAGS, ids=[b.name for b in BAGS])
