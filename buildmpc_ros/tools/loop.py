@@ -22,6 +22,7 @@ from buildmpc_ros.nodes.hysteresis_controller import HysteresisControllerNode
 from buildmpc_ros.nodes.plant_simulator import PlantSimulatorNode
 from buildmpc_ros.nodes.sensor_node import SensorNode
 from buildmpc_ros.nodes.valve_driver import ValveDriverNode
+from buildmpc_ros.tools.weather_option import WeatherChoice, read_weather
 
 CONTROLLERS = ("hysteresis", "hysteresis_schedule", "mpc")
 SEASONS = ("auto", "heating", "cooling")
@@ -67,6 +68,9 @@ class LoopOptions:
         More parameter overrides for every node (nested dict).
     executor : {"events", "single"}
         rclpy executor of the graph (:data:`buildmpc_ros.nodes.base.EXECUTORS`).
+    weather : path or None
+        Weather file (EPW, TMY3, PVGIS) every node reads instead of the building's; the
+        building's site is taken from it (:mod:`buildmpc_ros.tools.weather_option`).
     """
 
     start: str = "2025-01-10"
@@ -80,6 +84,8 @@ class LoopOptions:
     faults: Path | None = None
     extra: dict[str, Any] = field(default_factory=dict)
     executor: str = "events"
+    weather: Path | None = None
+    weather_choice: WeatherChoice | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -93,6 +99,8 @@ class LoopOptions:
         if self.controller == "mpc" and self.model is None:
             raise ValueError("the mpc controller needs a model file (--model)")
         parse_time(self.start)
+        if self.weather is not None:
+            self.weather_choice = read_weather(self.weather)
         if self.faults is not None:
             from buildmpc_ros.core.faults import FaultScenario
 
@@ -143,8 +151,13 @@ def read_loop_config(options: LoopOptions) -> LoopConfig:
 
 def _shared_overrides(options: LoopOptions) -> dict[str, Any]:
     shared: dict[str, Any] = {}
+    building: dict[str, Any] = {}
     if options.season != "auto":
-        shared["building"] = {"mode_policy": options.season}
+        building["mode_policy"] = options.season
+    if options.weather_choice is not None:
+        building |= options.weather_choice.building_overrides()
+    if building:
+        shared["building"] = building
     if options.faults is not None:
         shared["faults"] = {
             "scenario_file": str(Path(options.faults).resolve()),

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from buildmpc_ros.core.units import DAY_S
 from buildmpc_ros.nodes.base import EXECUTORS
+from buildmpc_ros.tools.weather_option import add_weather_argument
 from buildmpc_ros.tools.loop import CONTROLLERS, SEASONS, LoopOptions, read_loop_config, run_loop
 
 
@@ -41,6 +42,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         type=Path,
         help="fault scenario YAML the nodes play (starts in hours count from --start)",
     )
+    add_weather_argument(parser)
     parser.add_argument(
         "--executor",
         choices=sorted(EXECUTORS),
@@ -75,6 +77,7 @@ def handle(args: argparse.Namespace) -> int:
         model=args.model,
         faults=args.faults,
         executor=args.executor,
+        weather=args.weather,
         **({"config": args.config} if args.config else {}),
     )
     config = read_loop_config(options)

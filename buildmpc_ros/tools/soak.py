@@ -47,6 +47,7 @@ from buildmpc_ros.core.faults import Check
 from buildmpc_ros.core.metrics import RunKpis
 from buildmpc_ros.core.types import Dataset
 from buildmpc_ros.core.units import DAY_S, MINUTE_S
+from buildmpc_ros.tools.weather_option import add_weather_argument, read_weather
 
 #: The nodes of the soak, in start order (the plant last: it starts the clock).
 NODES = (
@@ -79,6 +80,7 @@ class SoakOptions:
     overwrite: bool = False
     progress: bool = True
     command: str = ""
+    weather: Path | None = None
 
     def __post_init__(self) -> None:
         from buildmpc_ros.tools.loop import default_config_file
@@ -93,6 +95,7 @@ class SoakOptions:
         self.config = Path(self.config) if self.config else default_config_file()
         if not self.config.is_file():
             raise ValueError(f"config file not found: {self.config}")
+        self.weather_choice = read_weather(self.weather)
         self.model = Path(self.model)
         if not self.model.is_file():
             raise ValueError(f"model file not found: {self.model}")
@@ -123,6 +126,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--bag", type=Path, help="bag folder (default bags/soak_<start>_<d>d)")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing bag")
     parser.add_argument("--seed", type=int, default=0, help="seed of sensor and meter noise")
+    add_weather_argument(parser)
     parser.add_argument(
         "--sample-every-days",
         type=float,
@@ -152,6 +156,7 @@ def handle(args: argparse.Namespace) -> int:
         rss_tolerance_mb=args.rss_tolerance_mb,
         overwrite=args.overwrite,
         progress=not args.no_progress,
+        weather=args.weather,
         command="buildmpc soak " + shlex.join(sys.argv[2:]),
     )
     return run(options)
@@ -205,6 +210,8 @@ def write_params(options: SoakOptions, path: Path) -> None:
         "mpc_node": {"mpc": {"model_file": str(options.model)}},
         "bag_recorder": {"recorder": {"output": str(options.bag)}},
     }
+    shared = document.setdefault("/**", {}).setdefault("ros__parameters", {})
+    shared.setdefault("building", {}).update(options.weather_choice.building_overrides())
     for name in NODES:
         section = document.setdefault(name, {}).setdefault("ros__parameters", {})
         section.setdefault("use_sim_time", True)
@@ -601,6 +608,7 @@ def run(options: SoakOptions, log: Any = print) -> int:
 
     document = yaml.safe_load(Path(options.config).read_text()) or {}
     config = LoopConfig.from_dict((document.get("/**") or {}).get("ros__parameters", {}))
+    config = options.weather_choice.apply(config)
     if options.bag.exists():
         _remove_bag(options.bag)
         options.bag.rmdir()

@@ -90,6 +90,7 @@ def run(options: FaultOptions, log: Callable[[str], None] = print) -> int:
     """Run the study of ``options``; 0 if every check passed, 1 otherwise."""
     began = time.perf_counter()
     config, mpc = read_config(options.config)
+    config = options.weather_choice.apply(config)
     scenario = checked_scenario(options, config)
     options.output.mkdir(parents=True, exist_ok=True)
     training = None

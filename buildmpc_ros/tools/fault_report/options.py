@@ -13,6 +13,7 @@ from typing import Any
 from buildmpc_ros.core.config import LoopConfig, parse_time
 from buildmpc_ros.core.faults import Fault, FaultScenario
 from buildmpc_ros.core.units import DAY_S, HOUR_S
+from buildmpc_ros.tools.weather_option import add_weather_argument, read_weather
 
 CONTROLLERS = ("armax", "hysteresis")
 GATE_CHOICES = ("off", "on", "both")
@@ -75,6 +76,7 @@ class FaultOptions:
     gate: str = "both"
     config: Path | None = None
     progress: bool = True
+    weather: Path | None = None
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -88,6 +90,7 @@ class FaultOptions:
         if self.jobs < 1:
             raise ValueError(f"--jobs must be >= 1, got {self.jobs}")
         parse_time(self.start)
+        self.weather_choice = read_weather(self.weather)
 
     @property
     def start_s(self) -> float:
@@ -107,6 +110,8 @@ class FaultOptions:
         parts += ["--quality-gate", self.gate, "--seed", str(self.seed)]
         if self.config is not None:
             parts += ["--config", str(self.config)]
+        if self.weather is not None:
+            parts += ["--weather", str(self.weather)]
         if self.quick:
             parts.append("--quick")
         parts += ["--jobs", str(self.jobs), "--output", str(self.output)]
@@ -165,6 +170,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "on, or both (sensor faults run twice; default both, --quick off)",
     )
     parser.add_argument("--config", type=Path, help="ROS 2 params file of the building")
+    add_weather_argument(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     from buildmpc_ros.tools.fault_report.command import handle
 
@@ -190,6 +196,7 @@ def options_from_args(args: argparse.Namespace) -> FaultOptions:
         gate=args.quality_gate or ("off" if quick else "both"),
         config=args.config,
         progress=not args.no_progress,
+        weather=args.weather,
     )
 
 

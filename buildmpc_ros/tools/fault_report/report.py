@@ -161,6 +161,16 @@ def report_markdown(
     return "\n".join(lines)
 
 
+def _weather_text(options: FaultOptions) -> str:
+    choice = options.weather_choice
+    if not choice.path:
+        return f"the packaged year `{choice.source}`"
+    return (
+        f"`{choice.source}` (site from the file: {choice.latitude_deg:.2f}°, "
+        f"{choice.longitude_deg:.2f}°)"
+    )
+
+
 def _intro(options: FaultOptions, config: LoopConfig, training: TrainingInfo | None) -> list[str]:
     lines = [
         "# Faults and hostile input in the closed loop",
@@ -173,7 +183,7 @@ def _intro(options: FaultOptions, config: LoopConfig, training: TrainingInfo | N
         "",
         f"Controller: **{'MPC with ARMAX' if options.controller == 'armax' else 'hysteresis'}**"
         f"; runs of {options.days:g} days from {format_time(options.start_s)}, seed "
-        f"{options.seed}, the default weather year; control step {config.step_s:g} s, horizon "
+        f"{options.seed}, weather {_weather_text(options)}; control step {config.step_s:g} s, horizon "
         f"{config.horizon_steps} steps. Every fault runs on its own against the fault-free "
         "reference (same seed, weather, model). Numbers are from the core closed loop "
         "(`core.simulation.simulate`, which test/tools/test_loop.py shows equal to the node "

@@ -48,7 +48,15 @@ def run_task(task: RunTask) -> tuple[str, Any, float]:
         model = load_model(task.model_path, room_names=config.room_names, step_s=config.step_s)
         controller = MpcPolicy(config, model, MpcSettings.from_dict(task.mpc))
     scenario = FaultScenario.from_dict(task.scenario)
-    result = simulate(config, controller, task.start_s, task.days, task.seed, faults=scenario)
+    result = simulate(
+        config,
+        controller,
+        task.start_s,
+        task.days,
+        task.seed,
+        faults=scenario,
+        weather=config.weather(),
+    )
     return task.name, result, time.perf_counter() - started
 
 
@@ -87,7 +95,12 @@ def train_armax(
     )
     started = time.perf_counter()
     baseline = simulate(
-        config, BaselineController(config), begin, options.training_days, options.seed
+        config,
+        BaselineController(config),
+        begin,
+        options.training_days,
+        options.seed,
+        weather=config.weather(),
     )
     model = make_model("armax", config.room_names, config.step_s, **ARMAX_PARAMETERS)
     fit = model.fit(baseline.dataset)

@@ -42,7 +42,12 @@ def handle(args: argparse.Namespace) -> int:
         study_data = file_data(options.data)
     else:
         study_data = generated_data(
-            options.year_start, options.days, options.seed, options.cache_dir, options.progress
+            options.year_start,
+            options.days,
+            options.seed,
+            options.cache_dir,
+            options.progress,
+            weather_file=options.weather,
         )
     data = study_data.dataset
     week = week_index(data)

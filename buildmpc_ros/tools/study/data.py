@@ -30,6 +30,7 @@ class DataSource:
     days: float | None = None
     seed: int | None = None
     weather: str | None = None
+    weather_sha256: str | None = None
     cache_file: str | None = None
     cached: bool | None = None
     simulation_wall_s: float | None = None
@@ -96,16 +97,23 @@ def generated_data(
     seed: int,
     cache_dir: Path | None,
     progress: bool = False,
+    weather_file: Path | None = None,
 ) -> StudyData:
-    """Normal operation under the hysteresis baseline, from the cache when present."""
+    """Normal operation under the hysteresis baseline, from the cache when present.
+
+    ``weather_file`` (``--weather``): another weather file, whose site becomes the building's;
+    its content's digest is part of the cache file's name.
+    """
     from buildmpc_ros.bags.dataset import load_dataset_csv, save_dataset_csv
     from buildmpc_ros.core.baseline import BaselineController
     from buildmpc_ros.core.config import LoopConfig, parse_time
     from buildmpc_ros.core.simulation import simulate
-    from buildmpc_ros.core.weather import default_weather
+    from buildmpc_ros.tools.weather_option import read_weather
 
     start_s = parse_time(year_start)
-    weather = default_weather()
+    choice = read_weather(weather_file)
+    config = choice.apply(LoopConfig())
+    weather = config.weather()
     source = DataSource(
         kind="simulated",
         building="default apartment (LoopConfig())",
@@ -114,17 +122,18 @@ def generated_data(
         days=days,
         seed=seed,
         weather=weather.source,
+        weather_sha256=choice.sha256 or None,
     )
     cache = None
     if cache_dir is not None:
-        cache = cache_dir / f"baseline_{year_start[:10]}_{days:g}d_seed{seed}.csv"
+        tag = f"_{choice.sha256[:12]}" if choice.sha256 else ""
+        cache = cache_dir / f"baseline_{year_start[:10]}_{days:g}d_seed{seed}{tag}.csv"
         source.cache_file = cache.name
         if cache.is_file():
             source.cached = True
             return StudyData(load_dataset_csv(cache), source)
     from buildmpc_ros.tools.progress import SimProgress
 
-    config = LoopConfig()
     began = time.perf_counter()
     with SimProgress(enabled=progress, desc="simulating the baseline year") as bar:
         result = simulate(

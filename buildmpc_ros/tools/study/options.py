@@ -16,6 +16,7 @@ from buildmpc_ros.tools.study.models import (
     paper_models,
 )
 from buildmpc_ros.tools.study.results import PERCENTILES
+from buildmpc_ros.tools.weather_option import add_weather_argument
 
 DEFAULT_DAYS = 365.0
 #: Repetitions of the paper's study (the default).
@@ -50,6 +51,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--seed", type=int, default=0, help="seed of the simulation and of the draws"
     )
+    add_weather_argument(parser)
     parser.add_argument(
         "--repetitions",
         type=int,
@@ -169,6 +171,7 @@ class StudyOptions:
     progress: bool
     resume: bool = False
     notes: Path | None = None
+    weather: Path | None = None
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> StudyOptions:
@@ -190,6 +193,7 @@ class StudyOptions:
             progress=not args.no_progress,
             resume=bool(args.resume),
             notes=args.notes,
+            weather=args.weather,
         )
         if options.notes is not None and not options.notes.is_file():
             raise ValueError(f"--notes file not found: {options.notes}")
@@ -201,6 +205,8 @@ class StudyOptions:
             raise ValueError(f"--days must be at least 7 (one week), got {options.days}")
         if args.data is not None and args.days is not None:
             raise ValueError("--days applies to the simulated data, not to --data")
+        if args.data is not None and args.weather is not None:
+            raise ValueError("--weather applies to the simulated data, not to --data")
         return options
 
     def command(self) -> str:
@@ -210,6 +216,8 @@ class StudyOptions:
             parts += ["--data", str(self.data)]
         else:
             parts += ["--year-start", self.year_start, "--days", f"{self.days:g}"]
+            if self.weather is not None:
+                parts += ["--weather", str(self.weather)]
         parts += [
             "--seed",
             str(self.seed),

@@ -102,8 +102,13 @@ def _data_section(source: DataSource, description: DataDescription) -> list[str]
             f"- Simulated {source.building}, rooms {rooms}, under the "
             f"{source.controller}: {source.days:g} days from {source.start} (UTC), "
             f"noise seed {source.seed}.",
-            f"- Weather: the shipped typical year `{source.weather}` (PVGIS, 45°N 8°E; "
-            "hourly ambient temperature and global horizontal irradiance).",
+            (
+                f"- Weather: the shipped typical year `{source.weather}` (PVGIS, 45°N 8°E; "
+                "hourly ambient temperature and global horizontal irradiance)."
+                if source.weather_sha256 is None
+                else f"- Weather: the file `{source.weather}` (`--weather`, SHA-256 "
+                f"{source.weather_sha256[:12]}…), whose site the building took."
+            ),
         ]
     else:
         lines.append(f"- Dataset file `{source.file}`, rooms {rooms}.")

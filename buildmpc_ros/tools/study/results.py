@@ -247,7 +247,17 @@ def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
 
 
 #: Fields of ``study.json``'s ``data`` that must match for ``--resume`` to reuse fits.
-DATA_IDENTITY = ("kind", "start", "days", "seed", "weather", "file", "rows", "first_row")
+DATA_IDENTITY = (
+    "kind",
+    "start",
+    "days",
+    "seed",
+    "weather",
+    "weather_sha256",
+    "file",
+    "rows",
+    "first_row",
+)
 
 
 def previous_fits(
