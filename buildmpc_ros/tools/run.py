@@ -8,8 +8,8 @@ from pathlib import Path
 
 from buildmpc_ros.core.units import DAY_S
 from buildmpc_ros.nodes.base import EXECUTORS
-from buildmpc_ros.tools.weather_option import add_weather_argument
 from buildmpc_ros.tools.loop import CONTROLLERS, SEASONS, LoopOptions, read_loop_config, run_loop
+from buildmpc_ros.tools.weather_option import add_weather_argument
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:

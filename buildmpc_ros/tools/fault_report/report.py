@@ -183,7 +183,8 @@ def _intro(options: FaultOptions, config: LoopConfig, training: TrainingInfo | N
         "",
         f"Controller: **{'MPC with ARMAX' if options.controller == 'armax' else 'hysteresis'}**"
         f"; runs of {options.days:g} days from {format_time(options.start_s)}, seed "
-        f"{options.seed}, weather {_weather_text(options)}; control step {config.step_s:g} s, horizon "
+        f"{options.seed}, weather {_weather_text(options)}; control step "
+        f"{config.step_s:g} s, horizon "
         f"{config.horizon_steps} steps. Every fault runs on its own against the fault-free "
         "reference (same seed, weather, model). Numbers are from the core closed loop "
         "(`core.simulation.simulate`, which test/tools/test_loop.py shows equal to the node "
