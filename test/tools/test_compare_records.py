@@ -114,6 +114,7 @@ def test_cache_keys_are_unchanged(quick, tmp_path):
     payload = {
         "config": config.to_dict(),
         "chunks": options.training_chunks(),
+        "warmup_days": compare.WARMUP_DAYS,
         "seed": options.seed,
         "controller": "hysteresis",
     }

@@ -3,7 +3,12 @@
 What it does (paper, sections "Example closed-loop experiments" and "Energy consumption"):
 
 1. a training set from normal operation: the building under its hysteresis baseline for a year
-   of sim time (cached as a data set CSV, keyed by its parameters);
+   of sim time (cached as a data set CSV, keyed by its parameters), held out from the
+   evaluation: the days of the typical year of each evaluation period, with a margin of
+   ``HOLDOUT_MARGIN_DAYS`` before and after, are cut out of the training year
+   (:mod:`.holdout`), and each remaining chunk starts after ``WARMUP_DAYS`` of warm-up whose
+   rows are dropped; or, with ``--train-weather``, a year of another weather file of the same
+   site;
 2. the models of the paper, trained on it: ARMAX (δ = 3, τ = 9, actuator energy, NNLS), the
    random forest with linear leaves (200 trees, 200 samples per leaf, one forest per horizon
    step up to the MPC horizon), PICNN and FICNN (their defaults); cached as model files;
@@ -60,18 +65,21 @@ from buildmpc_ros.tools.compare.command import (
     options_from_args,
 )
 from buildmpc_ros.tools.compare.figures import representative_window
+from buildmpc_ros.tools.compare.holdout import held_out_chunks, weather_hours
 from buildmpc_ros.tools.compare.options import (
     BASELINE_YEAR,
     BASELINES,
     CONTROLLERS,
     DEFAULTS,
     DEGREE_DAY_BASE_C,
+    HOLDOUT_MARGIN_DAYS,
     MODEL_FAMILIES,
     NOTES_MARKER,
     PERIOD_MODES,
     PERIODS,
     QUICK_CONTROLLERS,
     SAVINGS_AT_DSD,
+    WARMUP_DAYS,
     CompareOptions,
     model_hyperparameters,
     mpc_settings,
@@ -148,6 +156,10 @@ __all__ = [
     "train_task",
     "training_dataset",
     "training_key",
+    "HOLDOUT_MARGIN_DAYS",
+    "WARMUP_DAYS",
+    "held_out_chunks",
+    "weather_hours",
     "violation_sides_kh",
     "write_csv",
     "write_report",

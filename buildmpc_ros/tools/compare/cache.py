@@ -20,8 +20,10 @@ import numpy as np
 
 from buildmpc_ros.core.config import LoopConfig, format_time
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, MODE_NAMES, MODE_OFF, Dataset
+from buildmpc_ros.core.units import DAY_S
 from buildmpc_ros.tools.common import digest
-from buildmpc_ros.tools.compare.options import CompareOptions, mpc_settings
+from buildmpc_ros.tools.compare.options import WARMUP_DAYS, CompareOptions, mpc_settings
+from buildmpc_ros.tools.weather_option import WeatherChoice
 
 if TYPE_CHECKING:
     from buildmpc_ros.tools.compare.runs import RunTask
@@ -102,16 +104,20 @@ def mode_counts(data: Dataset) -> dict[str, int]:
 
 
 # ------------------------------------------------------------------------------ training set
-def training_key(config: LoopConfig, options: CompareOptions) -> str:
-    """File stem of the cached training set: its parameters, readable, and a digest of them
-    and of the building configuration."""
+def training_key(
+    config: LoopConfig, options: CompareOptions, weather: WeatherChoice | None = None
+) -> str:
+    """File stem of the cached training set: its parameters, readable, and a digest of them,
+    of the building configuration and of the weather file's bytes."""
     chunks = options.training_chunks()
     key = digest(
         {
             "config": config.to_dict(),
             "chunks": chunks,
+            "warmup_days": WARMUP_DAYS,
             "seed": options.seed,
             "controller": "hysteresis",
+            **_weather_key(weather),
         }
     )
     parts = "+".join(f"{format_time(start)[:10]}_{days:g}d" for start, days in chunks)
@@ -119,32 +125,58 @@ def training_key(config: LoopConfig, options: CompareOptions) -> str:
 
 
 def training_dataset(
-    config: LoopConfig, options: CompareOptions, log: Callable[[str], None] = print
+    config: LoopConfig,
+    options: CompareOptions,
+    log: Callable[[str], None] = print,
+    weather: WeatherChoice | None = None,
 ) -> tuple[Dataset, TrainingSet]:
     """The training set: the hysteresis baseline's runs, from the cache when there.
+
+    Each chunk of :meth:`CompareOptions.training_chunks` is simulated from
+    :data:`WARMUP_DAYS` before its start and the warm-up rows are dropped; the rows after
+    each gap have no history, so the models' windows (``window_starts``) do not start there.
+
+    Parameters
+    ----------
+    config : LoopConfig
+        The training runs' configuration (its building's weather file and site).
+    weather : WeatherChoice, optional
+        The weather file of ``config`` (its digest keys the cache); None: the packaged year.
 
     Returns
     -------
     Dataset
-        The runs' rows in time order (one run, or two separated by a gap with ``quick``).
+        The chunks' rows in time order, with a gap between chunks.
     TrainingSet
         Its file, whether it was cached, and the time it took.
     """
     from buildmpc_ros.bags.dataset import load_dataset_csv, save_dataset_csv
     from buildmpc_ros.core.baseline import BaselineController
     from buildmpc_ros.core.simulation import simulate
+    from buildmpc_ros.tools.weather_option import read_weather
 
-    path = options.cache / "datasets" / f"{training_key(config, options)}.csv"
+    weather = weather if weather is not None else read_weather(None)
+    path = options.cache / "datasets" / f"{training_key(config, options, weather)}.csv"
     started = time.perf_counter()
     if path.is_file():
         data = load_dataset_csv(path)
         log(f"training set  {path} (cached, {len(data)} rows)")
         return data, TrainingSet.of(data, path, True, time.perf_counter() - started)
     parts = []
+    series = config.weather()
     for start_s, days in options.training_chunks():
         log(f"training set  simulating the baseline for {days:g} days from {format_time(start_s)}")
-        result = simulate(config, BaselineController(config), start_s, days, options.seed)
-        parts.append(result.dataset)
+        warmup_s = WARMUP_DAYS * DAY_S
+        result = simulate(
+            config,
+            BaselineController(config),
+            start_s - warmup_s,
+            days + WARMUP_DAYS,
+            options.seed,
+            weather=series,
+        )
+        rows = result.dataset.time_s >= start_s - 1e-6
+        parts.append(result.dataset.select(np.flatnonzero(rows)))
     data = concatenate(parts)
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_name(f".{path.name}.{os.getpid()}.tmp")
@@ -182,9 +214,16 @@ def model_path(cache: Path, family: str, dataset_path: str, hyperparameters: dic
 
 
 # -------------------------------------------------------------------------------------- runs
-def run_key(config: LoopConfig, task: RunTask) -> str:
+def _weather_key(weather: WeatherChoice | None) -> dict[str, str]:
+    """The weather's part of a cache key: nothing for the packaged year (the keys of earlier
+    caches stay valid), the file's digest for a ``--weather`` file."""
+    return weather.key() if weather is not None and weather.sha256 else {}
+
+
+def run_key(config: LoopConfig, task: RunTask, weather: WeatherChoice | None = None) -> str:
     """File stem of a run's record: controller, period and a digest of everything the run
-    depends on (configuration, period, seed, MPC settings, the model file's bytes)."""
+    depends on (configuration, period, seed, MPC settings, the model file's and the weather
+    file's bytes)."""
     model = None
     if task.model_path is not None:
         model = hashlib.sha256(Path(task.model_path).read_bytes()).hexdigest()
@@ -197,6 +236,7 @@ def run_key(config: LoopConfig, task: RunTask) -> str:
             "seed": task.seed,
             "model": model,
             "mpc": repr(mpc_settings()),
+            **_weather_key(weather),
         }
     )
     return f"{task.controller}_{task.period}_{format_time(task.start_s)[:10]}_{task.days:g}d_{key}"

@@ -21,11 +21,13 @@ from buildmpc_ros.tools.compare.figures import (
     remove_stale,
     representative_window,
 )
+from buildmpc_ros.tools.compare.holdout import held_out_text
 from buildmpc_ros.tools.compare.options import (
     BASELINE_YEAR,
     CONTROLLERS,
     DEFAULTS,
     DEGREE_DAY_BASE_C,
+    HOLDOUT_MARGIN_DAYS,
     INPUT_WEIGHT,
     PERIOD_MODES,
     PERIODS,
@@ -46,6 +48,13 @@ from buildmpc_ros.tools.compare.report import (
 from buildmpc_ros.tools.compare.runs import ModelFit, closed_loop_runs, train_models
 from buildmpc_ros.tools.compare.summary import Summaries, add_comparisons, run_summary
 from buildmpc_ros.tools.compare.tables import write_csv
+from buildmpc_ros.tools.weather_option import (
+    SITE_TOLERANCE_DEG,
+    WeatherChoice,
+    add_weather_argument,
+    check_same_site,
+    read_weather,
+)
 
 
 @dataclass
@@ -72,13 +81,15 @@ def compare(
 ) -> CompareResult:
     """Train, run, analyse and report (see the package documentation)."""
     started = time.perf_counter()
-    config = LoopConfig()
+    weather, train_weather = compare_weather(options)
+    config = weather.apply(LoopConfig())
     options.output.mkdir(parents=True, exist_ok=True)
     remove_stale(options.output / "figures")
     wall = WallTimes()
 
     phase = time.perf_counter()
-    train_data, training = training_dataset(config, options, log)
+    train_config = train_weather.apply(LoopConfig())
+    train_data, training = training_dataset(train_config, options, log, train_weather)
     wall.training_set_s = time.perf_counter() - phase
 
     phase = time.perf_counter()
@@ -86,7 +97,7 @@ def compare(
     wall.models_s = time.perf_counter() - phase
 
     phase = time.perf_counter()
-    outputs, wall.runs_reused = closed_loop_runs(config, options, model_paths, log)
+    outputs, wall.runs_reused = closed_loop_runs(config, options, model_paths, log, weather)
     wall.runs_s = time.perf_counter() - phase
 
     phase = time.perf_counter()
@@ -111,6 +122,22 @@ def compare(
     report = write_report(options.output / "report.md", inputs)
     log(f"report        {report} ({wall.total_s:.0f} s)")
     return CompareResult(analysis.summaries, analysis.analyses, models, report, wall)
+
+
+def compare_weather(options: CompareOptions) -> tuple[WeatherChoice, WeatherChoice]:
+    """The evaluation's and the training's weather (read and checked: one-line errors); a
+    ``--train-weather`` file must be of the evaluation weather's site."""
+    weather = read_weather(options.weather or None)
+    if not options.train_weather:
+        return weather, weather
+    train_weather = read_weather(options.train_weather, "--train-weather")
+    check_same_site(weather, train_weather, "--train-weather")
+    if train_weather.sha256 == weather.sha256:
+        raise ValueError(
+            "--train-weather is the evaluation's weather file; leave it out to hold the "
+            "evaluation periods out of the training year instead"
+        )
+    return weather, train_weather
 
 
 def analyse(
@@ -178,6 +205,9 @@ def results_payload(
             "training_chunks": [
                 {"start": format_time(s), "days": d} for s, d in options.training_chunks()
             ],
+            "held_out": held_out_text(options),
+            "weather": options.weather,
+            "train_weather": options.train_weather,
             "mpc": {
                 "input_weight": INPUT_WEIGHT,
                 "slack_weight": SLACK_WEIGHT,
@@ -248,6 +278,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="take closed-loop runs from the records of an identical earlier run in the cache "
         "(the records do not know the code version that made them)",
     )
+    add_weather_argument(parser)
+    parser.add_argument(
+        "--train-weather",
+        type=Path,
+        metavar="FILE",
+        help="train on a year of this weather file (another year of the same site, within "
+        f"{SITE_TOLERANCE_DEG:g}°) instead of the evaluation's weather with the evaluation "
+        f"periods and {HOLDOUT_MARGIN_DAYS:g} days either side cut out (the default)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.set_defaults(handler=handle)
 
@@ -263,6 +302,8 @@ _FLAGS = (
     "output",
     "cache",
     "jobs",
+    "weather",
+    "train_weather",
 )
 
 
@@ -278,6 +319,9 @@ def options_from_args(args: argparse.Namespace) -> tuple[CompareOptions, list[st
         text = f"{value:g}" if isinstance(value, float) else str(value)
         explicit += [f"--{name.replace('_', '-')}", text]
         values[name] = value
+    for name in ("weather", "train_weather"):
+        if name in values:
+            values[name] = str(values[name])
     if "controllers" in values:
         values["controllers"] = tuple(
             c.strip() for c in values["controllers"].split(",") if c.strip()

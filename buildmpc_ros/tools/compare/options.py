@@ -58,6 +58,17 @@ ORACLE_CLOSE_VIOLATION_KH_PER_DAY = 0.5
 QUICK_TRAIN_DAYS = 4.0
 QUICK_DAYS = 1.0
 
+#: Held-out evaluation: the days of the typical year around each evaluation period (the
+#: period plus this margin before and after it) are left out of the training data, days.
+HOLDOUT_MARGIN_DAYS = 2.0
+#: Each training chunk is simulated from this long before its first row, and those rows are
+#: dropped: the plant starts warm. Not longer than the margin, so the warm-up never runs in
+#: an evaluation period's weather. Days.
+WARMUP_DAYS = 2.0
+#: A piece of the training span shorter than this after the held-out days are cut out is
+#: not simulated, days.
+MIN_CHUNK_DAYS = 1.0
+
 DEFAULTS = {
     "train_start": "2024-01-01",
     "train_days": 365.0,
@@ -104,6 +115,12 @@ class CompareOptions:
         Take closed-loop runs from the records of an earlier, identical run (same
         configuration, period, seed, settings and model file) instead of running them again.
         Off by default: a record does not know the version of the code that made it.
+    weather : str
+        Weather file of the evaluation runs (and of the training runs without
+        ``train_weather``); empty: the packaged PVGIS year. Its site becomes the building's.
+    train_weather : str
+        Another weather file (of the same site) to train on: the evaluation periods' weather
+        is then not in the training data, and the training span is not cut.
     """
 
     train_start: str = DEFAULTS["train_start"]
@@ -119,6 +136,8 @@ class CompareOptions:
     jobs: int = DEFAULTS["jobs"]
     progress: bool = True
     reuse_runs: bool = False
+    weather: str = ""
+    train_weather: str = ""
 
     def __post_init__(self) -> None:
         for name in ("train_start", "heating_start", "cooling_start"):
@@ -144,15 +163,31 @@ class CompareOptions:
     def period_start_s(self, period: str) -> float:
         return parse_time(self.heating_start if period == "heating" else self.cooling_start)
 
-    def training_chunks(self) -> list[tuple[float, float]]:
-        """(start_s, days) of the baseline runs that make the training set."""
+    def training_span(self) -> list[tuple[float, float]]:
+        """(start_s, days) of the training runs before the held-out days are cut out."""
         if not self.quick:
             return [(parse_time(self.train_start), float(self.train_days))]
         # Both modes must be in the training data, or a model has no actuator gain for one.
+        ends = [self.period_start_s(p) - HOLDOUT_MARGIN_DAYS * DAY_S for p in PERIODS]
+        return [(end - self.train_days * DAY_S, float(self.train_days)) for end in ends]
+
+    def evaluation_spans(self) -> list[tuple[float, float]]:
+        """(start_s, end_s) of each evaluation period with :data:`HOLDOUT_MARGIN_DAYS`."""
+        margin = HOLDOUT_MARGIN_DAYS * DAY_S
         return [
-            (self.period_start_s(period) - self.train_days * DAY_S, float(self.train_days))
-            for period in PERIODS
+            (self.period_start_s(p) - margin, self.period_start_s(p) + self.days * DAY_S + margin)
+            for p in PERIODS
         ]
+
+    def training_chunks(self) -> list[tuple[float, float]]:
+        """(start_s, days) of the baseline runs that make the training set: the training
+        span without the instants and the typical-year hours of the evaluation periods
+        (with their margin); with ``train_weather``, the span as it is (other weather)."""
+        from buildmpc_ros.tools.compare.holdout import held_out_chunks
+
+        if self.train_weather:
+            return self.training_span()
+        return held_out_chunks(self.training_span(), self.evaluation_spans(), MIN_CHUNK_DAYS)
 
     @property
     def families(self) -> list[str]:

@@ -260,6 +260,12 @@ def _icnn_heating_lines(summaries: Summaries) -> list[str]:
 
 
 # ----------------------------------------------------------------------------------- report
+def _held_out(options) -> str:
+    from buildmpc_ros.tools.compare.holdout import held_out_text
+
+    return held_out_text(options)
+
+
 def write_report(path: Path, inputs: ReportInputs) -> Path:
     """``report.md``: command, wall time, tables, figures and a reading of the numbers.
 
@@ -337,10 +343,11 @@ def _setup_section(inputs: ReportInputs) -> list[str]:
         f"{options.eval_seed}, every controller from the same initial plant state and "
         "weather. The mode is the building's own seasonal switch (auto); the heat meter "
         f"reported, in rows per mode: {mode_rows}.",
-        "- The weather is one typical meteorological year read periodically, so the training "
-        "year and the evaluation periods share the weather file (the same days of the year "
-        "repeat); they do not share the closed-loop trajectories, which depend on the "
-        "controller.",
+        f"- Held-out evaluation: {_held_out(options)}. The weather is a typical year read "
+        "periodically, so the same days of the year repeat in every year; the cut removes "
+        "them. Each training chunk starts after a warm-up whose rows are dropped, so the "
+        "models' windows start only where their lags are all in the chunk. Weather: "
+        f"{Path(options.weather).name if options.weather else 'the packaged PVGIS year'}.",
         "- Forecasts are perfect (error model none) for every MPC, as for the oracle; the "
         "paper's experiments used real forecasts.",
         f"- MPC: horizon {config.horizon_steps} steps × {step_min:g} min = {horizon_h:g} h, "

@@ -33,6 +33,7 @@ from buildmpc_ros.tools.compare.options import (
     model_hyperparameters,
     mpc_settings,
 )
+from buildmpc_ros.tools.weather_option import WeatherChoice, read_weather
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,7 @@ class RunTask:
     seed: int
     model_path: str | None
     record_path: str | None = None
+    weather_file: str = ""
 
 
 @dataclass(frozen=True)
@@ -188,12 +190,15 @@ def build_controller(name: str, config: LoopConfig, model_path: str | None) -> A
 def run_task(task: RunTask) -> RunOutput:
     """One closed-loop run of one controller over one period (runs in a worker)."""
     from buildmpc_ros.core.simulation import simulate
+    from buildmpc_ros.tools.weather_option import read_weather
 
-    config = LoopConfig()
+    config = read_weather(task.weather_file).apply(LoopConfig())
     with torch_threads(1, needed=task.controller in TORCH_FAMILIES):
         controller = build_controller(task.controller, config, task.model_path)
         started = time.perf_counter()
-        result = simulate(config, controller, task.start_s, task.days, task.seed)
+        result = simulate(
+            config, controller, task.start_s, task.days, task.seed, weather=config.weather()
+        )
         wall = time.perf_counter() - started
     output = RunOutput(
         controller=task.controller,
@@ -220,12 +225,14 @@ def closed_loop_runs(
     options: CompareOptions,
     model_paths: dict[str, str],
     log: Callable[[str], None],
+    weather: WeatherChoice | None = None,
 ) -> tuple[list[RunOutput], int]:
     """Every controller over every period: run in the pool, or read from the cache's records
     with ``--reuse-runs``.
 
     Returns the runs' outputs and how many of them were taken from records.
     """
+    weather = weather if weather is not None else read_weather(None)
     tasks = [
         RunTask(
             controller=controller,
@@ -234,12 +241,14 @@ def closed_loop_runs(
             days=float(options.days),
             seed=options.eval_seed,
             model_path=model_paths.get(controller),
+            weather_file=weather.path,
         )
         for controller in options.controllers
         for period in PERIODS
     ]
     tasks = [
-        replace(t, record_path=str(options.cache / "runs" / run_key(config, t))) for t in tasks
+        replace(t, record_path=str(options.cache / "runs" / run_key(config, t, weather)))
+        for t in tasks
     ]
     reused = [t for t in tasks if options.reuse_runs and has_record(t)]
     todo = sorted((t for t in tasks if t not in reused), key=lambda t: cost_rank(t.controller))
