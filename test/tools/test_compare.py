@@ -281,4 +281,5 @@ def test_training_key_changes_with_its_parameters():
         compare.training_key(LoopConfig(horizon_steps=14), base),
     }
     assert len(keys) == 5
-    assert compare.training_key(config, base).startswith("baseline_2024-01-01_365d_seed0_")
+    # The held-out cut splits the training year around the two evaluation periods.
+    assert compare.training_key(config, base).startswith("baseline_2024-01-01_9.95833d+2024-02-12_")
