@@ -83,7 +83,9 @@ def test_sparse_and_condensed_forms_agree(input_weight: float) -> None:
         dense = MpcQpSolver(horizon, rooms, problem.weights, dense_max_duties=10**6)
         sparse = MpcQpSolver(horizon, rooms, problem.weights, dense_max_duties=0)
         a, b = dense.solve(prediction, problem), sparse.solve(prediction, problem)
-        assert a.solver == "daqp" and b.solver == "piqp"
+        # R = 0 is a linear programme: interior point first (DAQP's proximal iterations are
+        # not exact there), DAQP for the QP of R > 0
+        assert a.solver == ("piqp" if input_weight == 0 else "daqp") and b.solver == "piqp"
         assert a.status == b.status == "optimal"
         reference = solve_with_cvxopt(prediction.to_affine(), problem, problem.weights)
         assert _relative(a.objective, reference.objective) < OBJECTIVE_TOL
@@ -100,10 +102,10 @@ def test_a_failed_attempt_goes_to_the_next_solver(monkeypatch) -> None:
     monkeypatch.setitem(solvers._SOLVERS, "daqp", stalled)
     rng = np.random.default_rng(2)
     prediction, problem = _random_case(rng, 0)
-    solution = MpcQpSolver(12, 3, MpcWeights(0.0)).solve(prediction, problem)
+    solution = MpcQpSolver(12, 3, MpcWeights(1.0)).solve(prediction, problem)
     assert solution.status == "optimal" and solution.solver == "piqp"
     assert "daqp: iteration limit" in solution.status_text
-    reference = solve_with_cvxopt(prediction, problem, MpcWeights(0.0))
+    reference = solve_with_cvxopt(prediction, problem, MpcWeights(1.0))
     assert _relative(solution.objective, reference.objective) < OBJECTIVE_TOL
 
 

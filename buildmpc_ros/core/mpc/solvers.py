@@ -18,8 +18,9 @@ Retry chain
 An attempt that ends without a certified optimum (an iteration limit, cycling, a numerical
 failure, a point that breaks a constraint by more than :data:`FEASIBILITY_TOL`) is never an
 excuse to give up: the next solver of the chain gets the problem, ``daqp -> piqp -> clarabel``
-in condensed form and ``piqp -> clarabel`` in sparse form (Clarabel: another interior-point
-method, with its own KKT solver and scaling). Only when every solver failed is the status
+in condensed form (``piqp -> clarabel -> daqp`` for the linear programme of ``R = 0``) and
+``piqp -> clarabel`` in sparse form (Clarabel: another interior-point method, with its own
+KKT solver and scaling). Only when every solver failed is the status
 ``"failed"``, and only the time limit stops the chain early (``"time_limit"``, also when a plan
 arrives after the limit: it is late). OSQP (:class:`~.qp.AffineMpcSolver`) stays available,
 but ADMM needs 1e-7 tolerances and polishing to be exact here and then stalls on linear
@@ -225,6 +226,11 @@ def _clarabel(qp: QpData, warm_x: np.ndarray | None, time_left_s: float) -> _Att
 
 _SOLVERS = {"daqp": _daqp, "piqp": _piqp, "clarabel": _clarabel}
 DENSE_CHAIN = ("daqp", "piqp", "clarabel")
+#: R = 0 makes the condensed problem a linear programme. DAQP reaches it only through
+#: proximal-point iterations, which stopped "optimal" 2.4e-6 (relative) above the optimum of
+#: PIQP, Clarabel and CVXOPT on a real instant of the validated plant; the interior-point
+#: solvers with 1e-10 tolerances are exact there.
+DENSE_LP_CHAIN = ("piqp", "clarabel", "daqp")
 SPARSE_CHAIN = ("piqp", "clarabel")
 
 
@@ -334,7 +340,8 @@ class MpcQpSolver:
                 return sparse_qp(prediction, problem, weights), SPARSE_CHAIN, prediction
         if not isinstance(prediction, AffinePrediction):
             raise ValueError(f"cannot solve a {type(prediction).__name__}")
-        return condensed_qp(prediction, problem, weights), DENSE_CHAIN, prediction
+        qp = condensed_qp(prediction, problem, weights)
+        return qp, DENSE_LP_CHAIN if qp.is_lp else DENSE_CHAIN, prediction
 
     def solve(
         self,
