@@ -31,8 +31,13 @@ class FittedModel:
 class SolverCase:
     """One row of the solver table: a (model, solver, R) over every timed instant.
 
-    Times are s; ``model_share`` is the median fraction of a step spent in the model;
-    ``instants`` keeps row, pass, time, objective and status of every solve.
+    Times are s. ``median_s``, ``p99_s``, ``max_s``: the whole step (our solvers: the
+    controller's step, features to fallback checks; references: prediction + solve);
+    ``solve_median_s``: the solver's own time (``MpcSolution.solve_time_s``: QP or NLP build
+    and solve); ``model_share``: median fraction of a step spent in the model's prediction;
+    ``fallbacks``: steps whose command was the fallback (references: unusable plans), with
+    their reasons counted; ``instants`` keeps row, pass, time, objective and status of every
+    step.
     """
 
     family: str
@@ -50,6 +55,11 @@ class SolverCase:
     model_share: float | None
     iterations_median: float | None
     instants: list[dict[str, Any]]
+    solve_median_s: float | None = None
+    solve_p99_s: float | None = None
+    fallbacks: int = 0
+    fallback_reasons: dict[str, int] = field(default_factory=dict)
+    solvers_used: dict[str, int] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -88,6 +98,7 @@ class WorkerMemory:
     peak_rss: float
     solve_increment_rss: float
     solve_traced_peak: float
+    heavy_modules: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -101,7 +112,7 @@ class SolverSection:
     cases: list[SolverCase]
     objective_differences: list[ObjectiveDifference]
     memory_mb: list[WorkerMemory]
-    failures: list[str]
+    message_median_s: dict[str, float | None] = field(default_factory=dict)
     wall_s: float | None = None
 
     def to_json(self) -> dict[str, Any]:
@@ -111,7 +122,7 @@ class SolverSection:
             "cases": [c.to_json() for c in self.cases],
             "objective_differences": [d.to_json() for d in self.objective_differences],
             "memory_mb": [m.to_json() for m in self.memory_mb],
-            "failures": list(self.failures),
+            "message_median_s": dict(self.message_median_s),
             "wall_s": self.wall_s,
         }
 
@@ -126,26 +137,31 @@ class ScalingSolver:
     median_s: float | None = None
     iterations_median: float | None = None
 
-    def to_json(self, with_first: bool) -> dict[str, Any]:
+    def to_json(self) -> dict[str, Any]:
         if self.solves is None:
             return {"skipped": self.skipped}
-        payload: dict[str, Any] = {"skipped": self.skipped, "solves": self.solves}
-        if with_first:
-            payload.update(first_s=self.first_s, median_s=self.median_s)
-            payload["iterations_median"] = self.iterations_median
-        else:
-            payload["median_s"] = self.median_s
-        return payload
+        return {
+            "skipped": self.skipped,
+            "solves": self.solves,
+            "first_s": self.first_s,
+            "median_s": self.median_s,
+            "iterations_median": self.iterations_median,
+        }
 
 
 @dataclass
 class ScalingPoint:
-    """QP solve times of one (rooms, horizon) case: OSQP (warm) against CVXOPT."""
+    """Solve times of one (rooms, horizon) case: the controller's solver against CVXOPT.
+
+    ``form`` is the QP form the solver chose ("condensed" or "sparse"), ``solver`` the
+    solvers that returned the plans.
+    """
 
     rooms: int
     horizon: int
-    gain_entries: int
-    osqp: ScalingSolver = field(default_factory=ScalingSolver)
+    form: str = ""
+    solver: str = ""
+    mpc: ScalingSolver = field(default_factory=ScalingSolver)
     cvxopt: ScalingSolver = field(default_factory=ScalingSolver)
     objective_max_abs_rel_diff: float | None = None
 
@@ -157,9 +173,11 @@ class ScalingPoint:
         payload: dict[str, Any] = {
             "rooms": self.rooms,
             "horizon": self.horizon,
-            "gain_entries": self.gain_entries,
-            "osqp": self.osqp.to_json(with_first=True),
-            "cvxopt": self.cvxopt.to_json(with_first=False),
+            "duties": self.duties,
+            "form": self.form,
+            "solver": self.solver,
+            "mpc": self.mpc.to_json(),
+            "cvxopt": self.cvxopt.to_json(),
         }
         if self.cvxopt.solves is not None:
             payload["objective_max_abs_rel_diff"] = self.objective_max_abs_rel_diff
@@ -171,6 +189,9 @@ class ScalingSection:
     input_weight: float
     slack_weight: float
     cases: list[ScalingPoint]
+    slope: float | None = None
+    sparse_slope: float | None = None
+    figure: str | None = None
     wall_s: float | None = None
 
     def to_json(self) -> dict[str, Any]:
@@ -178,6 +199,9 @@ class ScalingSection:
             "input_weight": self.input_weight,
             "slack_weight": self.slack_weight,
             "cases": [c.to_json() for c in self.cases],
+            "slope": self.slope,
+            "sparse_slope": self.sparse_slope,
+            "figure": self.figure,
             "wall_s": self.wall_s,
         }
 
@@ -186,7 +210,8 @@ class ScalingSection:
 class LoopRun:
     """One closed-loop run: wall time, s (median of the passes), sim-time speed-up, and the
     wall time of a year extrapolated from it. ``lost_commands`` (ROS runs) and ``fallbacks``
-    with ``solve_median_s`` (the core MPC run) are None where they do not apply."""
+    with ``solve_median_s`` (the core MPC run) are None where they do not apply;
+    ``peak_rss_mb``: each node process's peak resident set size (one process per node)."""
 
     name: str
     via: str
@@ -199,10 +224,11 @@ class LoopRun:
     lost_commands: int | None = None
     fallbacks: int | None = None
     solve_median_s: float | None = None
+    peak_rss_mb: dict[str, float | None] | None = None
 
     def to_json(self) -> dict[str, Any]:
         payload = asdict(self)
-        for key in ("lost_commands", "fallbacks"):
+        for key in ("lost_commands", "fallbacks", "peak_rss_mb"):
             if payload[key] is None:
                 del payload[key]
         if self.fallbacks is None:
@@ -307,6 +333,76 @@ Section = SolverSection | ScalingSection | LoopSection | BagSection
 
 
 @dataclass
+class FamilyFigures:
+    """The committed figures of one model family (times in s, memory in MB).
+
+    ``solve_median_s``: the solver's own time; ``step_median_s``: the controller's whole step
+    plus building its two messages (``message_median_s``, timed in the parent process);
+    ``reference_median_s``: the reference solver's own time on the same problems (written as
+    ``cvxopt_median_s`` or ``cobyla_median_s``); ``fallbacks`` over ``instants`` controller
+    steps (all R); ``rss_mb``: peak RSS of the family's controller worker.
+    """
+
+    family: str
+    solve_median_s: float | None
+    step_median_s: float | None
+    message_median_s: float | None
+    reference: str
+    reference_median_s: float | None
+    fallbacks: int
+    instants: int
+    rss_mb: float | None
+    objective_max_abs_rel_diff: float | None
+    by_input_weight: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "solve_median_s": self.solve_median_s,
+            "step_median_s": self.step_median_s,
+            "message_median_s": self.message_median_s,
+            f"{self.reference}_median_s": self.reference_median_s,
+            "fallbacks": self.fallbacks,
+            "instants": self.instants,
+            "rss_mb": self.rss_mb,
+            "objective_max_abs_rel_diff": self.objective_max_abs_rel_diff,
+            "by_input_weight": self.by_input_weight,
+        }
+
+
+@dataclass
+class Figures:
+    """``figures.json``: the headline figures of one run (see the issue's list).
+
+    ``scaling`` holds ``{rooms, horizon, median_s}`` per case; ``loop`` the wall time of one
+    simulated year with MPC-ARMAX through the graph in one process, with one process per
+    node, and in the core loop (each extrapolated from its shorter run, s).
+    """
+
+    date: str
+    command: str
+    load_average: list[float]
+    families: dict[str, FamilyFigures]
+    scaling: list[dict[str, Any]]
+    scaling_slope: float | None
+    loop: dict[str, float | None]
+    mpc_node_peak_rss_mb: float | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        payload: dict[str, Any] = {
+            "date": self.date,
+            "command": self.command,
+            "load_average": self.load_average,
+        }
+        payload.update({family: f.to_json() for family, f in self.families.items()})
+        payload["rss_mb"] = {family: f.rss_mb for family, f in self.families.items()}
+        payload["scaling"] = self.scaling
+        payload["scaling_slope"] = self.scaling_slope
+        payload["loop"] = self.loop
+        payload["mpc_node_peak_rss_mb"] = self.mpc_node_peak_rss_mb
+        return payload
+
+
+@dataclass
 class BenchReport:
     """Everything one ``buildmpc bench`` run measured, and on what."""
 
@@ -334,6 +430,8 @@ __all__ = [
     "BagSection",
     "BagWrite",
     "BenchReport",
+    "FamilyFigures",
+    "Figures",
     "FittedModel",
     "LoopRun",
     "LoopSection",

@@ -104,9 +104,11 @@ def _solver_rows(section: SolverSection) -> list[list[Any]]:
                 case.solver + (" (paper's)" if reference else ""),
                 case.solves,
                 case.usable,
+                ms(case.solve_median_s),
                 ms(case.median_s),
                 ms(case.p99_s),
                 ms(case.max_s),
+                case.fallbacks,
                 ms(case.first_solve_s),
                 ms(case.model_median_s),
                 share,
@@ -123,9 +125,11 @@ _SOLVER_HEADERS = [
     "solver",
     "solves",
     "usable",
-    "median ms",
-    "p99 ms",
-    "max ms",
+    "solve ms",
+    "step ms",
+    "step p99 ms",
+    "step max ms",
+    "fallbacks",
     "warm-up ms",
     "model ms",
     "model share",
@@ -141,24 +145,41 @@ def _print_solver_times(section: SolverSection, settings: BenchSettings, log: Lo
         f"{settings.train_days:g} days of the hysteresis baseline from {settings.train_start}; "
         f"instants: consecutive heating steps from {settings.eval_start} (another simulated "
         "period, perfect forecasts). One untimed warm-up solve at the instant before the first "
-        "(a controller that has been running); OSQP and the convex-concave procedure (ccp) "
-        "warm-start over consecutive instants, CVXOPT (default tolerances) and COBYLA start "
-        "cold as in the paper."
+        "(a controller that has been running). Our solvers run through the controller as "
+        "the mpc_node calls it (MpcPolicy.step: features, prediction, comfort bounds, QP "
+        "build, solve, checks; mpc: DAQP on the condensed QP for small N·R, PIQP on the sparse "
+        "one for large, with the retry chain; ccp: the convex-concave procedure) and "
+        "warm-start over consecutive instants; CVXOPT (the tight tolerances of "
+        "core/mpc/reference.py) and COBYLA solve the same problems from the same prediction "
+        "and start cold as in the paper."
     )
     log.out()
     log.out(markdown_table(_SOLVER_HEADERS, _solver_rows(section)))
     log.out()
     log.out(
-        "warm-up ms: the untimed first solve (OSQP set-up; for ccp also the choice of the "
-        "Jacobian method). model ms: building the prediction (affine map, or the ICNN's input "
-        "timeline); model share: median fraction of the step spent in the model (for the ICNN "
-        "solvers including every forward evaluation inside the solver, not the backward passes "
-        "of its Jacobians); iters: OSQP ADMM iterations, CVXOPT interior-point "
-        "iterations, SLSQP iterations summed over the ccp linearisations, COBYLA model "
-        "evaluations. paper s: the paper's solve time (i7-7500U, R = 0) beside the run of its "
-        "solver."
+        "solve ms: the solver's own time (MpcSolution.solve_time_s: QP or NLP build and "
+        "solve); step ms: the whole controller step (references: prediction + solve), without "
+        "the messages (below); fallbacks: steps whose command was the fallback (references: "
+        "unusable plans). warm-up ms: the untimed first step (for ccp also the choice of the "
+        "Jacobian method). model ms: the prediction (features and the model's affine map, "
+        "recursion or ICNN plan model); model share: its median fraction of the step; iters: "
+        "solver iterations (DAQP/PIQP, CVXOPT interior-point, SLSQP summed over the ccp "
+        "linearisations, COBYLA model evaluations). paper s: the paper's solve time "
+        "(i7-7500U, R = 0) beside the run of its solver."
     )
     log.out()
+    messages = ", ".join(
+        f"{family} {format_cell(ms(value))} ms" for family, value in section.message_median_s.items()
+    )
+    log.out(
+        "Building the step's two messages (duty_msg and MpcNode.plan_message), timed in the "
+        f"parent process (ROS messages would weigh on the worker's memory): {messages}."
+    )
+    log.out()
+    for case in section.cases:
+        if case.fallback_reasons:
+            reasons = "; ".join(f"{n} x {why}" for why, n in case.fallback_reasons.items())
+            log.out(f"- {case.family} {case.solver} R = {case.input_weight:g}: {reasons}")
 
 
 def settings_step_min() -> str:
@@ -218,8 +239,15 @@ def _print_memory(section: SolverSection, settings: BenchSettings, log: Log) -> 
         "at start (interpreter + the worker module), after importing the model's and the "
         "solver's libraries, after loading the model and the instants, and after all solves. "
         "solve traced: tracemalloc peak of one instant's model evaluation and solve (NumPy and "
-        "Python objects only; torch, OSQP and CVXOPT allocate in C outside it; COBYLA with "
-        f"{settings.traced_cobyla_iter} evaluations, as tracing slows it down many times)."
+        "Python objects only; torch, DAQP, PIQP and CVXOPT allocate in C outside it; COBYLA "
+        f"with {settings.traced_cobyla_iter} evaluations, as tracing slows it down many "
+        "times). Heavy libraries loaded by each worker (of torch, pandas, pvlib, rclpy, "
+        "sklearn): "
+        + "; ".join(
+            f"{m.family}/{m.solver} {', '.join(m.heavy_modules) or 'none'}"
+            for m in section.memory_mb
+        )
+        + "."
     )
 
 
@@ -229,10 +257,6 @@ def print_solvers(section: SolverSection, settings: BenchSettings, log: Log) -> 
     _print_solver_times(section, settings, log)
     _print_objectives(section, log)
     _print_memory(section, settings, log)
-    if section.failures:
-        log.out()
-        log.out(f"Unsolved instants kept for inspection: {len(section.failures)} in")
-        log.out(f"{Path(section.failures[0]).parent}")
     log.out()
     rows = [
         [family, m.dof, m.train_rows, m.fit_time_s, m.mse_12_steps_c2]

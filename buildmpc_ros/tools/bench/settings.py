@@ -16,8 +16,11 @@ from buildmpc_ros.core.units import DAY_S, MINUTE_S
 SECTIONS = ("solvers", "scaling", "loop", "bags")
 FAMILIES = ("armax", "rf", "picnn", "ficnn")
 AFFINE_FAMILIES = ("armax", "rf")
-#: Solver pairs per family: (ours, the paper's reference).
-SOLVER_PAIRS = {"affine": ("osqp", "cvxopt"), "convex": ("ccp", "cobyla")}
+#: Solver pairs per family: (ours, the paper's reference). "mpc": the controller's QP solver
+#: (:class:`~buildmpc_ros.core.mpc.solvers.MpcQpSolver`); "ccp": its convex-concave procedure.
+SOLVER_PAIRS = {"affine": ("mpc", "cvxopt"), "convex": ("ccp", "cobyla")}
+#: Our solver of each kind, and the reference's.
+OURS = ("mpc", "ccp")
 #: The paper's Table "Computational resources" (i7-7500U, N = 6 h, R = 0, λ = 100):
 #: solve time, s, and memory, MB. FICNN: "similar results" to PICNN, no figures.
 PAPER_FIGURES = {"armax": (0.2, 36.0), "rf": (1.5, 68.0), "picnn": (3.0, 158.0)}
@@ -62,7 +65,10 @@ class BenchSettings:
     train_days, eval_days : float
         Their lengths, days.
     instants : int
-        Consecutive control instants of the affine models (ARMAX, RF).
+        Consecutive control instants of the affine models (ARMAX, RF): every one is a timed
+        controller step and counts towards the fallbacks.
+    reference_instants : int
+        The first of those also solved by CVXOPT (tight tolerances).
     convex_instants, cobyla_instants : int
         The first instants of those solved by the convex-concave procedure and by COBYLA.
     input_weights : tuple of float
@@ -78,15 +84,16 @@ class BenchSettings:
         Keyword arguments of the model classes.
     scaling_cases : tuple of (rooms, horizon)
     scaling_solves, cvxopt_solves : int
-        Consecutive problems per scaling case for OSQP and (the first of them) CVXOPT.
+        Random problems per scaling case for the controller's solver and (the first of them)
+        CVXOPT.
     scaling_budget_s : float
-        Wall time after which a scaling case stops adding solves (at least two are made:
-        the first, with OSQP's set-up, and one warm-started).
-    osqp_max_entries, cvxopt_max_variables : int
-        Size caps of the scaling cases: structural entries of the gain pattern
-        (N (N + 1) / 2 R²) for OSQP, duties N R for the dense CVXOPT formulation.
+        Wall time after which a scaling case stops adding solves (at least two are made).
+    cvxopt_max_variables : int
+        Size cap of CVXOPT in the scaling cases: duties N R of its dense formulation.
     loop_days, mpc_days : float
-        Sim days of the hysteresis loop and of the MPC-ARMAX loop.
+        Sim days of the hysteresis loop and of the MPC-ARMAX loop (one process, and core).
+    process_days : float
+        Sim days of the MPC-ARMAX loop with one process per node (``buildmpc soak``'s way).
     bag_days : float
         Sim days of the benchmark bag (365: a year).
     replay_messages : int
@@ -101,8 +108,9 @@ class BenchSettings:
     train_start: str = "2024-11-10"
     train_days: float = 56.0
     eval_start: str = "2025-01-20"
-    eval_days: float = 3.0
-    instants: int = 60
+    eval_days: float = 23.0
+    instants: int = 1000
+    reference_instants: int = 200
     convex_instants: int = 6
     cobyla_instants: int = 1
     input_weights: tuple[float, ...] = (0.0, 1.0)
@@ -119,21 +127,16 @@ class BenchSettings:
             "ficnn": {},
         }
     )
-    scaling_cases: tuple[tuple[int, int], ...] = (
-        (2, 14),
-        (2, 48),
-        (20, 14),
-        (20, 48),
-        (100, 14),
-        (100, 48),
+    scaling_cases: tuple[tuple[int, int], ...] = tuple(
+        (rooms, horizon) for rooms in (3, 10, 30, 100, 300, 1000) for horizon in (12, 24, 48)
     )
-    scaling_solves: int = 20
-    cvxopt_solves: int = 5
-    scaling_budget_s: float = 20.0
-    osqp_max_entries: int = 3_000_000
+    scaling_solves: int = 10
+    cvxopt_solves: int = 3
+    scaling_budget_s: float = 10.0
     cvxopt_max_variables: int = 300
     loop_days: float = 14.0
     mpc_days: float = 2.0
+    process_days: float = 1.5
     bag_days: float = 365.0
     replay_messages: int = 100_000
     replay_timeout_s: float = 30.0
@@ -152,6 +155,7 @@ class BenchSettings:
             train_days=3.0,
             eval_days=1.0,
             instants=6,
+            reference_instants=6,
             convex_instants=2,
             cobyla_instants=1,
             convex_horizon=4,
@@ -164,12 +168,13 @@ class BenchSettings:
                 "picnn": dict(small_net),
                 "ficnn": dict(small_net),
             },
-            scaling_cases=((2, 14),),
-            scaling_solves=5,
-            cvxopt_solves=3,
+            scaling_cases=((3, 12), (12, 12)),
+            scaling_solves=4,
+            cvxopt_solves=2,
             scaling_budget_s=5.0,
             loop_days=0.25,
             mpc_days=0.25,
+            process_days=0.25,
             bag_days=20_000 / MESSAGES_PER_MINUTE / MINUTES_PER_DAY,
             replay_messages=2000,
             replay_timeout_s=10.0,
@@ -190,6 +195,7 @@ __all__ = [
     "MINUTES_PER_DAY",
     "MSE_STEPS",
     "OBJECTIVE_FLOOR",
+    "OURS",
     "PAPER_FIGURES",
     "SECTIONS",
     "SOLVER_PAIRS",

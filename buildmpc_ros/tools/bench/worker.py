@@ -6,6 +6,13 @@ interpreter's own baseline, so this module imports only the standard library and
 standard-library modules of the package (settings, memory) at module level; NumPy, the model
 and the solver are imported inside the functions, after the baseline is read, and that import
 is what the "+imports" figure measures. Keep it that way.
+
+Our solvers ("mpc" for ARMAX and RF, "ccp" for the ICNNs) are timed through the controller's
+own path: :meth:`~buildmpc_ros.core.mpc.policy.MpcPolicy.step` as the ``mpc_node`` calls it
+(features, prediction, comfort bounds, QP or NLP build, solve, fallback checks), with the
+solver's own time from :attr:`~buildmpc_ros.core.mpc.problem.MpcSolution.solve_time_s`. The
+references (CVXOPT at tight tolerances, COBYLA) solve the same problems from the same
+prediction.
 """
 
 from __future__ import annotations
@@ -19,139 +26,131 @@ from pathlib import Path
 from typing import Any
 
 from buildmpc_ros.tools.bench.memory import peak_rss_mb
-from buildmpc_ros.tools.bench.settings import CVXOPT_DEFAULT_TOLERANCES
 
 #: Supply temperature of a forecast when the history has none (only the "valve_supply"
 #: actuator reads it), °C.
 FALLBACK_SUPPLY_C = 35.0
+#: Libraries an ARMAX controller must not load (checked in every worker's ``sys.modules``).
+HEAVY_MODULES = ("torch", "pandas", "pvlib", "rclpy", "sklearn")
 
 
-def instant(model: Any, data: Any, config: Any, row: int) -> tuple[Any, Any, Any]:
-    """History (last row = now), perfect forecast and comfort problem at ``row``."""
+class HistoryWindow:
+    """The recent rows of an evaluation data set, read the way the node reads its history.
+
+    ``dataset(until_s, rows)`` is what :meth:`MpcPolicy.step` calls on the node's
+    :class:`~buildmpc_ros.core.history.DatasetBuilder`; here it slices the stored data set.
+    """
+
+    def __init__(self, data: Any, row: int) -> None:
+        self.data = data
+        self.row = row
+
+    def dataset(self, until_s: float, rows: int) -> Any:
+        return self.data.select(slice(self.row - int(rows) + 1, self.row + 1))
+
+
+def forecast_at_row(data: Any, config: Any, row: int) -> Any:
+    """The perfect forecast of the horizon that starts at ``row``."""
     import numpy as np
 
-    from buildmpc_ros.core.mpc.policy import comfort_problem
-    from buildmpc_ros.core.types import MODE_HEATING, Forecast
+    from buildmpc_ros.core.mpc.policy import forecast_at
+    from buildmpc_ros.core.types import MODE_HEATING
 
     n = config.horizon_steps
-    history = data.select(slice(row - model.lags_required + 1, row + 1))
     supplies = data.supply_c[:row][np.isfinite(data.supply_c[:row])]
-    forecast = Forecast(
-        time_s=data.time_s[row] + config.step_s * np.arange(n),
-        step_s=config.step_s,
-        # Row k + 1 holds the means over step k of the horizon.
-        ambient_c=data.ambient_c[row + 1 : row + 1 + n],
-        ghi_w_m2=data.ghi_w_m2[row + 1 : row + 1 + n],
-        supply_c=float(supplies[-1]) if supplies.size else FALLBACK_SUPPLY_C,
-        mode=MODE_HEATING,
+    # Row k + 1 holds the means over step k of the horizon.
+    return forecast_at(
+        config,
+        float(data.time_s[row]),
+        data.ambient_c[row + 1 : row + 1 + n],
+        data.ghi_w_m2[row + 1 : row + 1 + n],
+        float(supplies[-1]) if supplies.size else FALLBACK_SUPPLY_C,
+        MODE_HEATING,
     )
-    problem = comfort_problem(config, float(data.time_s[row]), MODE_HEATING)
-    return history, forecast, problem
 
 
-class TimedPredict:
-    """An ICNN prediction closure that adds up the time spent in the model."""
+class TimedPredictor:
+    """The policy's predictor, adding up the time spent in it (features and prediction)."""
 
-    def __init__(self, model: Any, timeline: Any) -> None:
-        self.model = model
-        self.timeline = timeline
+    def __init__(self, predict: Callable[[Any, Any], Any]) -> None:
+        self.predict = predict
         self.seconds = 0.0
-        self.calls = 0
 
-    def __call__(self, duty: Any) -> Any:
+    def __call__(self, history: Any, forecast: Any) -> Any:
         start = time.perf_counter()
         try:
-            return self.model.predict_timeline_torch(self.timeline, duty)
+            return self.predict(history, forecast)
         finally:
             self.seconds += time.perf_counter() - start
-            self.calls += 1
 
 
-def _solve_affine(spec: dict[str, Any], model: Any, qp: Any, weights: Any, case: tuple) -> tuple:
-    """Affine map and OSQP or CVXOPT solve of one instant: (solution, prediction, model s)."""
-    history, forecast, problem = case
+def make_policy(model: Any, config: Any, input_weight: float, slack_weight: float) -> tuple:
+    """An :class:`MpcPolicy` as the node builds it, with its predictor timed."""
+    from buildmpc_ros.core.mpc.policy import MpcPolicy, MpcSettings
+
+    settings = MpcSettings(input_weight=input_weight, slack_weight=slack_weight)
+    policy = MpcPolicy(config, model, settings)
+    timed = TimedPredictor(policy.controller.predictor)
+    policy.controller.predictor = timed
+    return policy, timed
+
+
+def _record(solution: Any, total_s: float, model_s: float) -> dict[str, Any]:
+    return {
+        "total_s": total_s,
+        "solve_s": float(solution.solve_time_s) if solution is not None else None,
+        "model_s": model_s,
+        "objective": float(solution.objective) if solution is not None else float("nan"),
+        "status": solution.status if solution is not None else "none",
+        "status_text": solution.status_text if solution is not None else "",
+        "usable": bool(solution is not None and solution.usable),
+        "iterations": int(solution.iterations) if solution is not None else 0,
+        "solver_used": solution.solver if solution is not None else "",
+    }
+
+
+def controller_step(policy: Any, timed: TimedPredictor, data: Any, row: int, forecast: Any):
+    """One :meth:`MpcPolicy.step` at ``row``: its record and the decision."""
+    from buildmpc_ros.core.types import MODE_HEATING
+
+    timed.seconds = 0.0
+    window = HistoryWindow(data, row)
     start = time.perf_counter()
-    prediction = model.affine(history, forecast)
+    decision = policy.step(float(data.time_s[row]), window, forecast, MODE_HEATING)
+    total = time.perf_counter() - start
+    record = _record(decision.solution, total, timed.seconds)
+    record.update(fallback=bool(decision.fallback), fallback_reason=decision.fallback_reason)
+    return record, decision
+
+
+def reference_step(spec: dict[str, Any], policy: Any, data: Any, row: int, forecast: Any):
+    """The reference solver on the problem the policy builds at ``row``: its record."""
+    from buildmpc_ros.core.mpc.policy import comfort_problem
+    from buildmpc_ros.core.mpc.problem import MpcWeights
+    from buildmpc_ros.core.types import MODE_HEATING
+
+    weights = MpcWeights(policy.settings.input_weight, policy.settings.slack_weight)
+    window = HistoryWindow(data, row)
+    start = time.perf_counter()
+    recent = window.dataset(float(data.time_s[row]), policy.history_rows)
+    problem = comfort_problem(policy.config, float(data.time_s[row]), MODE_HEATING)
+    prediction = policy.predict(recent, forecast)
     model_s = time.perf_counter() - start
-    if spec["solver"] == "osqp":
-        solution = qp.solve(prediction, problem, warm_start=True)
-    else:
+    if spec["solver"] == "cvxopt":
         from buildmpc_ros.core.mpc.reference import solve_with_cvxopt
 
-        solution = solve_with_cvxopt(
-            prediction, problem, weights, tolerances=CVXOPT_DEFAULT_TOLERANCES
-        )
-    return solution, prediction, model_s, model_s
-
-
-def _solve_convex(spec: dict[str, Any], model: Any, ccp: Any, weights: Any, case: tuple) -> tuple:
-    """ICNN timeline and ccp or COBYLA solve of one instant (model time includes every
-    forward evaluation inside the solver)."""
-    history, forecast, problem = case
-    start = time.perf_counter()
-    predict = TimedPredict(model, model.timeline(history, forecast))
-    model_s = time.perf_counter() - start
-    if spec["solver"] == "ccp":
-        solution = ccp.solve(predict, problem, warm_start=True)
+        if hasattr(prediction, "to_affine"):
+            prediction = prediction.to_affine()
+        solution = solve_with_cvxopt(prediction, problem, weights)
     else:
         from buildmpc_ros.core.mpc.convex import solve_with_cobyla
 
-        solution = solve_with_cobyla(predict, problem, weights, max_iter=spec["cobyla_max_iter"])
-    return solution, None, model_s, model_s + predict.seconds
-
-
-def case_runner(spec: dict[str, Any], model: Any, config: Any, weights: Any) -> Callable:
-    """``run(history, forecast, problem) -> (record, prediction, solution)`` for the case."""
-    solver = spec["solver"]
-    n, r = config.horizon_steps, len(config.room_names)
-    engine = None
-    if solver == "osqp":
-        from buildmpc_ros.core.mpc.qp import AffineMpcSolver
-
-        engine = AffineMpcSolver(n, r, weights)
-    elif solver == "ccp":
-        from buildmpc_ros.core.mpc.convex import ConvexMpcSolver
-
-        engine = ConvexMpcSolver(n, r, weights)
-    solve = _solve_affine if solver in ("osqp", "cvxopt") else _solve_convex
-
-    def run(history: Any, forecast: Any, problem: Any) -> tuple[dict[str, Any], Any, Any]:
-        start = time.perf_counter()
-        solution, prediction, model_s, evaluations_s = solve(
-            spec, model, engine, weights, (history, forecast, problem)
+        solution = solve_with_cobyla(
+            prediction, problem, weights, max_iter=int(spec["cobyla_max_iter"])
         )
-        record = {
-            "total_s": time.perf_counter() - start,
-            "model_s": model_s,
-            "model_evaluations_s": evaluations_s,
-            "objective": float(solution.objective),
-            "status": solution.status,
-            "status_text": solution.status_text,
-            "usable": bool(solution.usable),
-            "iterations": int(solution.iterations),
-        }
-        return record, prediction, solution
-
-    return run
-
-
-def save_failure(folder: Path, name: str, prediction: Any, problem: Any, weights: Any) -> Path:
-    """Keep an affine problem the solver did not solve, for the solver's maintainers."""
-    import numpy as np
-
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{name}.npz"
-    np.savez(
-        path,
-        offset_c=prediction.offset_c,
-        gain_c=prediction.gain_c,
-        lower_c=problem.lower_c,
-        upper_c=problem.upper_c,
-        duty_max=problem.duty_max,
-        input_weight=np.atleast_1d(np.asarray(weights.input_weight, dtype=float)),
-        slack_weight=np.array([weights.slack_weight]),
-    )
-    return path
+    record = _record(solution, time.perf_counter() - start, model_s)
+    record.update(fallback=not solution.usable, fallback_reason="")
+    return record
 
 
 def forget_solar_positions() -> None:
@@ -164,51 +163,64 @@ def forget_solar_positions() -> None:
 
 
 def _import_case_libraries(spec: dict[str, Any]) -> None:
-    """Import the model's and the solver's libraries (torch for the networks)."""
+    """Import the model's and the solver's libraries (torch for the networks only)."""
     from buildmpc_ros.core.models.files import model_class
 
     model_class(spec["family"])
-    if spec["solver"] == "osqp":
-        import buildmpc_ros.core.mpc.qp  # noqa: F401
-    elif spec["solver"] == "cvxopt":
+    import buildmpc_ros.core.mpc.policy  # noqa: F401
+
+    if spec["solver"] == "cvxopt":
         import cvxopt  # noqa: F401
 
         import buildmpc_ros.core.mpc.reference  # noqa: F401
-    else:
+    elif spec["solver"] in ("ccp", "cobyla"):
         import buildmpc_ros.core.mpc.convex  # noqa: F401
+    else:
+        import buildmpc_ros.core.mpc.solvers  # noqa: F401
 
 
-def _warm_up(spec: dict[str, Any], model: Any, config: Any, run: Callable, warmup: tuple):
-    """The untimed solve before the first instant; its time (None for COBYLA)."""
-    if spec["solver"] == "cobyla":
-        # No warm start to build; one model call takes torch's one-time set-up.
-        import numpy as np
-
-        TimedPredict(model, model.timeline(*warmup[:2]))(
-            np.zeros((config.horizon_steps, len(config.room_names)))
-        )
-        return None
-    # A controller that has been running: set-up, Jacobian method, warm start.
-    record, _, _ = run(*warmup)
-    return record["total_s"]
-
-
-def _timed_passes(spec: dict[str, Any], run: Callable, weights: Any, instants: list) -> tuple:
-    """``repeat`` passes over the instants with one R: (records, failure files)."""
-    records, failures = [], []
-    input_weight = weights.input_weight
+def _passes(spec: dict[str, Any], step: Callable[[int, Any], dict], data: Any, config: Any):
+    """``repeat`` passes over the instants of ``spec["rows"]``: their records."""
+    forecasts = {row: forecast_at_row(data, config, row) for row in spec["rows"]}
+    records = []
     for repetition in range(int(spec["repeat"])):
         # Each instant of a running controller is new: no cached solar positions.
         forget_solar_positions()
-        for row, (history, forecast, problem) in zip(spec["rows"], instants, strict=True):
-            record, prediction, _ = run(history, forecast, problem)
-            record.update(input_weight=float(input_weight), row=row, pass_=repetition)
+        for row in spec["rows"]:
+            record = step(row, forecasts[row])
+            record.update(row=row, pass_=repetition)
             records.append(record)
-            if not record["usable"] and prediction is not None and spec.get("failures_dir"):
-                name = f"{spec['family']}_{spec['solver']}_R{input_weight:g}_row{row}"
-                path = save_failure(Path(spec["failures_dir"]), name, prediction, problem, weights)
-                failures.append(str(path))
-    return records, failures
+    return records
+
+
+def run_weight(spec: dict[str, Any], model: Any, data: Any, config: Any, input_weight: float):
+    """Warm-up and timed passes with one R: (first solve s, records, (policy, step))."""
+    policy, timed = make_policy(model, config, input_weight, float(spec["slack_weight"]))
+    ours = spec["solver"] in ("mpc", "ccp")
+
+    def step(row: int, forecast: Any) -> dict[str, Any]:
+        if ours:
+            return controller_step(policy, timed, data, row, forecast)[0]
+        return reference_step(spec, policy, data, row, forecast)
+
+    warm_row = int(spec["warmup_row"])
+    forecast = forecast_at_row(data, config, warm_row)
+    if spec["solver"] == "cobyla":
+        # No warm start to build (and a full solve takes seconds): one model evaluation
+        # takes the one-time set-up.
+        import numpy as np
+
+        recent = HistoryWindow(data, warm_row).dataset(0.0, policy.history_rows)
+        plan_model = policy.predict(recent, forecast)
+        plan_model.value(np.zeros((config.horizon_steps, len(config.room_names))))
+        first_s = None
+    else:
+        # A controller that has been running: set-up, Jacobian method, warm start.
+        first_s = step(warm_row, forecast)["total_s"]
+    records = _passes(spec, step, data, config)
+    for record in records:
+        record["input_weight"] = float(input_weight)
+    return first_s, records, (policy, step)
 
 
 def solver_worker(spec: dict[str, Any]) -> dict[str, Any]:
@@ -222,7 +234,6 @@ def solver_worker(spec: dict[str, Any]) -> dict[str, Any]:
     from buildmpc_ros.bags.dataset import load_dataset_csv
     from buildmpc_ros.core.config import LoopConfig
     from buildmpc_ros.core.models.files import load_model
-    from buildmpc_ros.core.mpc.problem import MpcWeights
 
     import_s = time.perf_counter() - began
     imports_mb = peak_rss_mb()
@@ -230,34 +241,27 @@ def solver_worker(spec: dict[str, Any]) -> dict[str, Any]:
     model = load_model(spec["model_file"])
     data = load_dataset_csv(spec["eval_file"])
     config = LoopConfig(horizon_steps=int(spec["horizon"]))
-    instants = [instant(model, data, config, row) for row in spec["rows"]]
-    warmup = instant(model, data, config, spec["warmup_row"])
     loaded_mb = peak_rss_mb()
 
     records: list[dict[str, Any]] = []
     first: dict[str, float] = {}
-    failures: list[str] = []
-    runners = {}
+    steps = {}
     for input_weight in spec["input_weights"]:
-        weights = MpcWeights(float(input_weight), float(spec["slack_weight"]))
-        run = case_runner(spec, model, config, weights)
-        runners[input_weight] = (run, weights)
-        first_s = _warm_up(spec, model, config, run, warmup)
+        first_s, passes, step = run_weight(spec, model, data, config, float(input_weight))
         if first_s is not None:
             first[str(input_weight)] = first_s
-        passes, kept = _timed_passes(spec, run, weights, instants)
         records += passes
-        failures += kept
+        steps[input_weight] = step
     solved_mb = peak_rss_mb()
-    traced_peak = _traced_peak(spec, model, config, runners, instants[0])
+    traced_peak = _traced_peak(spec, steps, data, config)
     return {
         "family": spec["family"],
         "solver": spec["solver"],
         "horizon": int(spec["horizon"]),
         "records": records,
         "first_solve_s": first,
-        "failures": failures,
         "import_s": import_s,
+        "heavy_modules": [name for name in HEAVY_MODULES if name in sys.modules],
         "memory_mb": {
             "baseline_rss": baseline_mb,
             "after_imports_rss": imports_mb,
@@ -269,16 +273,22 @@ def solver_worker(spec: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def _traced_peak(spec: dict, model: Any, config: Any, runners: dict, case: tuple) -> float:
+def _traced_peak(spec: dict, steps: dict, data: Any, config: Any) -> float:
     """Python-level peak (bytes) of one instant, measured apart from the timings (tracing
     is slow; COBYLA gets a smaller budget)."""
-    run, weights = runners[spec["input_weights"][0]]
+    row = int(spec["rows"][0])
+    policy, step = steps[spec["input_weights"][0]]
     if spec["solver"] == "cobyla":
         budget = min(int(spec["traced_cobyla_iter"]), int(spec["cobyla_max_iter"]))
-        run = case_runner(dict(spec, cobyla_max_iter=budget), model, config, weights)
+        traced = dict(spec, cobyla_max_iter=budget)
+
+        def step(row: int, forecast: Any) -> dict[str, Any]:
+            return reference_step(traced, policy, data, row, forecast)
+
+    forecast = forecast_at_row(data, config, row)
     forget_solar_positions()
     tracemalloc.start()
-    run(*case)
+    step(row, forecast)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     return peak
