@@ -58,9 +58,10 @@ def test_records_keep_the_json_keys():
         "max",
         "min",
     }
-    skipped = ScalingPoint(100, 48, 10**7)
-    skipped.osqp.skipped = "too big"
-    assert skipped.to_json()["osqp"] == {"skipped": "too big"}
+    skipped = ScalingPoint(100, 48)
+    skipped.cvxopt.skipped = "too big"
+    assert skipped.to_json()["cvxopt"] == {"skipped": "too big"}
+    assert skipped.to_json()["duties"] == 4800
     assert "objective_max_abs_rel_diff" not in skipped.to_json()
     core = LoopRun("hysteresis", "core simulate", 1.0, 1.0, [1.0], 86400.0, 365.0, True)
     assert "lost_commands" not in core.to_json() and "solve_median_s" not in core.to_json()

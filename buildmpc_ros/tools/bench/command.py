@@ -13,6 +13,7 @@ from typing import Any
 from buildmpc_ros.nodes.graph import default_domain, free_domain_id
 from buildmpc_ros.tools.bench.bags import run_bags
 from buildmpc_ros.tools.bench.datasets import prepare
+from buildmpc_ros.tools.bench.figures import make_figures
 from buildmpc_ros.tools.bench.log import Log
 from buildmpc_ros.tools.bench.loop import run_loop_section
 from buildmpc_ros.tools.bench.records import BenchReport, Section
@@ -23,11 +24,13 @@ from buildmpc_ros.tools.bench.report import (
     print_scaling,
     print_solvers,
 )
-from buildmpc_ros.tools.bench.scaling import run_scaling
+from buildmpc_ros.tools.bench.scaling import plot_scaling, run_scaling
 from buildmpc_ros.tools.bench.settings import DEFAULT_WORK_DIR, SECTIONS, BenchSettings
 from buildmpc_ros.tools.bench.solvers import run_solvers
 from buildmpc_ros.tools.common import write_json
 
+#: File name of the scaling figure in ``--output``.
+SCALING_FIGURE = "scaling.png"
 #: Printer of each section.
 PRINTERS: dict[str, Callable[[Any, BenchSettings, Log], None]] = {
     "solvers": print_solvers,
@@ -55,6 +58,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--quick", action="store_true", help="tiny versions (a smoke test)")
     parser.add_argument("--json", type=Path, help="also write all figures as JSON to this file")
     parser.add_argument(
+        "--output",
+        type=Path,
+        help="folder for the run's headline figures (figures.json), the printed report "
+        "(report.md) and the scaling figure (scaling.png)",
+    )
+    parser.add_argument(
         "--work-dir",
         type=Path,
         default=DEFAULT_WORK_DIR,
@@ -79,6 +88,8 @@ def command_line(args: argparse.Namespace) -> str:
         parts.append("--quick")
     if args.json:
         parts += ["--json", str(args.json)]
+    if args.output:
+        parts += ["--output", str(args.output)]
     if Path(args.work_dir) != DEFAULT_WORK_DIR:
         parts += ["--work-dir", str(args.work_dir)]
     parts += [flag for flag, on in (("--fresh", args.fresh), ("--keep", args.keep)) if on]
@@ -138,8 +149,11 @@ def handle(args: argparse.Namespace) -> int:
                 section = run_solvers(settings, work, prepared, log)
             elif name == "scaling":
                 section = run_scaling(settings, log)
+                if args.output:
+                    plot_scaling(section, Path(args.output) / SCALING_FIGURE)
+                    section.figure = SCALING_FIGURE
             elif name == "loop":
-                section = run_loop_section(settings, prepared, log, not args.no_progress)
+                section = run_loop_section(settings, prepared, log, not args.no_progress, work)
             else:
                 section = run_bags(settings, work, args.keep, log)
             section.wall_s = time.monotonic() - section_began
@@ -155,7 +169,19 @@ def handle(args: argparse.Namespace) -> int:
     )
     if args.json:
         write_json(args.json, report)
+    if args.output:
+        _write_output(Path(args.output), report, log)
     return 0
+
+
+def _write_output(folder: Path, report: BenchReport, log: Log) -> None:
+    """figures.json and report.md (the printed report) in ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    figures = make_figures(report).to_json()
+    figures["load_average_end"] = report.machine["load_average_end"]
+    write_json(folder / "figures.json", figures)
+    text = "\n".join(log.lines).rstrip() + "\n"
+    (folder / "report.md").write_text(f"Command: `{report.command}`\n\n{text}")
 
 
 __all__ = ["add_parser", "command_line", "handle", "parse_sections"]

@@ -7,17 +7,19 @@ import time
 
 
 class Log:
-    """Progress lines on stderr (timestamped), tables on stdout."""
+    """Progress lines on stderr (timestamped), tables on stdout (also kept in ``lines``:
+    the printed report, for ``--output``)."""
 
     def __init__(self, progress: bool = True) -> None:
         self.progress = progress
         self.start = time.monotonic()
+        self.lines: list[str] = []
 
     def info(self, text: str) -> None:
         print(f"[{time.monotonic() - self.start:7.1f} s] {text}", file=sys.stderr, flush=True)
 
-    @staticmethod
-    def out(text: str = "") -> None:
+    def out(self, text: str = "") -> None:
+        self.lines.append(text)
         print(text, flush=True)
 
 

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import shutil
 import statistics
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterator
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -59,6 +64,106 @@ def _ros_passes(
     return walls, lost
 
 
+def _peak_rss_mb(pid: int) -> float | None:
+    """Peak resident set size (``VmHWM``) of a running process, MB; None once it exited."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        return None
+    return None
+
+
+@contextlib.contextmanager
+def _own_domain() -> Iterator[None]:
+    """Node processes and the clock watch in a ROS domain of their own (unless the caller
+    chose one in ``ROS_DOMAIN_ID``), on this machine only."""
+    from buildmpc_ros.nodes.graph import free_domain_id
+
+    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+    os.environ.setdefault("ROS_DOMAIN_ID", str(free_domain_id()))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def processes_pass(days: float, start: str, model_file: Path, work: Path, log: Log) -> tuple:
+    """MPC-ARMAX with every node as its own process, as ``buildmpc soak`` starts them.
+
+    Timed from the plant's first step (the first ``/clock`` message: the processes' imports
+    and the plant's wait for subscribers are start-up, not the loop's speed) to its exit.
+
+    Returns
+    -------
+    wall_s : float
+    sim_days : float
+        Sim days from that first step to the end.
+    lost : int or None
+        Valve commands the plant counted as lost.
+    peak_rss_mb : dict node -> MB
+        Each node process's peak resident set size before it was stopped (the plant has
+        exited by then: not measured).
+    """
+    from buildmpc_ros.tools.soak import (
+        NODES,
+        ClockWatch,
+        NodeProcesses,
+        SoakOptions,
+        lost_commands,
+        write_params,
+    )
+
+    folder = (work / "processes").resolve()
+    shutil.rmtree(folder, ignore_errors=True)
+    (folder / "logs").mkdir(parents=True)
+    options = SoakOptions(
+        start=start,
+        days=days,
+        model=Path(model_file).resolve(),
+        output=folder,
+        bag=folder / "bag",
+        progress=False,
+    )
+    params = folder / "params.yaml"
+    write_params(options, params)
+    log.info(f"loop: MPC-ARMAX, one process per node, {days:g} days ...")
+    with _own_domain():
+        graph = NodeProcesses(params, folder / "logs")
+        watch = ClockWatch()
+        try:
+            for name in NODES:
+                graph.start(name)
+            first_s = began = math.nan
+            while graph.processes["plant_simulator"].poll() is None:
+                dead = graph.dead()
+                if dead:
+                    raise RuntimeError(f"{dead[0]} exited early; see {folder / 'logs'}")
+                watch.spin(0.05)
+                if math.isnan(first_s) and math.isfinite(watch.time_s):
+                    first_s, began = watch.time_s, time.monotonic()
+            wall = time.monotonic() - began
+            peaks = {n: _peak_rss_mb(p.pid) for n, p in graph.processes.items()}
+        finally:
+            codes = graph.stop()
+            watch.close()
+    if math.isnan(first_s):
+        raise RuntimeError(f"the plant exited before its first step; see {folder / 'logs'}")
+    bad = {name: code for name, code in codes.items() if code != 0}
+    if bad:
+        raise RuntimeError(f"node processes did not exit 0: {bad}; see {folder / 'logs'}")
+    lost = lost_commands(folder / "logs" / "plant_simulator.log")
+    log.info(f"  {wall:.1f} s from the first step")
+    peaks = {name: value for name, value in peaks.items() if value is not None}
+    return wall, (options.end_s - first_s) / DAY_S, lost, peaks
+
+
 def _core_passes(
     run: Callable[[Any], Any],
     repeat: int,
@@ -80,7 +185,7 @@ def _core_passes(
 
 
 def run_loop_section(
-    settings: BenchSettings, prepared: Prepared | None, log: Log, progress: bool
+    settings: BenchSettings, prepared: Prepared | None, log: Log, progress: bool, work: Path
 ) -> LoopSection:
     options = LoopOptions(days=settings.loop_days)
     config = read_loop_config(options)
@@ -119,6 +224,19 @@ def run_loop_section(
     section.runs.append(
         loop_run("MPC-ARMAX", "ROS graph", settings.mpc_days, walls, lost_commands=lost)
     )
+    wall, sim_days, lost, peaks = processes_pass(
+        settings.process_days, options.start, model_file, work, log
+    )
+    section.runs.append(
+        loop_run(
+            "MPC-ARMAX",
+            "ROS graph, one process per node",
+            sim_days,
+            [wall],
+            lost_commands=lost,
+            peak_rss_mb=peaks,
+        )
+    )
 
     def policy(_: int) -> MpcPolicy:
         model = load_model(model_file, room_names=config.room_names, step_s=config.step_s)
@@ -144,4 +262,4 @@ def run_loop_section(
     return section
 
 
-__all__ = ["loop_run", "run_loop_section"]
+__all__ = ["loop_run", "processes_pass", "run_loop_section"]

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from buildmpc_ros.core.config import LoopConfig
+from buildmpc_ros.core.mpc.solvers import DENSE_MAX_DUTIES
 from buildmpc_ros.core.units import HOUR_S, MINUTE_S
 from buildmpc_ros.nodes.base import RELIABLE_QOS
 from buildmpc_ros.tools.bench.bags import CHUNK_BYTES, RSS_SAMPLES
@@ -24,7 +25,7 @@ from buildmpc_ros.tools.bench.records import (
     ScalingSection,
     SolverSection,
 )
-from buildmpc_ros.tools.bench.scaling import DAY_LOWER_C, NIGHT_LOWER_C, UPPER_C
+from buildmpc_ros.tools.bench.scaling import APARTMENT_ROOMS
 from buildmpc_ros.tools.bench.settings import (
     AFFINE_HORIZON,
     MSE_STEPS,
@@ -41,7 +42,9 @@ PAPER_SOLVERS = ("cvxopt", "cobyla")
 VERSIONED = {
     "numpy": "numpy",
     "scipy": "scipy",
-    "osqp": "osqp",
+    "daqp": "daqp",
+    "piqp": "piqp",
+    "clarabel": "clarabel",
     "cvxopt": "cvxopt",
     "torch": "torch",
     "sklearn": "scikit-learn",
@@ -169,7 +172,8 @@ def _print_solver_times(section: SolverSection, settings: BenchSettings, log: Lo
     )
     log.out()
     messages = ", ".join(
-        f"{family} {format_cell(ms(value))} ms" for family, value in section.message_median_s.items()
+        f"{family} {format_cell(ms(value))} ms"
+        for family, value in section.message_median_s.items()
     )
     log.out(
         "Building the step's two messages (duty_msg and MpcNode.plan_message), timed in the "
@@ -272,47 +276,47 @@ def print_solvers(section: SolverSection, settings: BenchSettings, log: Log) -> 
 
 
 def print_scaling(section: ScalingSection, settings: BenchSettings, log: Log) -> None:
-    log.out("## scaling: QP solve time per step against the number of rooms and the horizon")
+    log.out("## scaling: the controller's QP solve time per step against N·R")
     log.out()
     log.out(
-        "Random stable ring-coupled room models (0.05-0.5 K per unit duty and step), comfort "
-        f"{NIGHT_LOWER_C:g}/{DAY_LOWER_C:g}-{UPPER_C:g} °C, R = {section.input_weight:g}, "
-        f"λ = {settings.slack_weight:g}; consecutive problems along the "
-        "closed loop of the random model (OSQP warm-starts from the previous plan; its first "
-        "solve includes set-up and factorisation and is shown apart); CVXOPT (default "
-        "tolerances, dense) on the first of the same problems."
+        f"Random ARMAX-like recursions of buildings of {APARTMENT_ROOMS}-room apartments "
+        "(random_recursion_problem, group = 3), R = "
+        f"{section.input_weight:g}, λ = {settings.slack_weight:g}; independent problems, "
+        "each solved cold by MpcQpSolver as the controller does (condensed DAQP up to "
+        f"{DENSE_MAX_DUTIES} duties, sparse PIQP above; time: QP build + solve), and the "
+        "first of them by CVXOPT (tight tolerances, dense) within its size cap."
     )
     log.out()
     rows, notes = [], []
     for case in section.cases:
-        osqp_, cvx = case.osqp, case.cvxopt
-        ratio = None
-        if osqp_.median_s and cvx.median_s:
-            ratio = cvx.median_s / osqp_.median_s
+        ours, cvx = case.mpc, case.cvxopt
+        ratio = cvx.median_s / ours.median_s if ours.median_s and cvx.median_s else None
         rows.append(
             [
                 case.rooms,
                 case.horizon,
                 case.duties,
-                case.gain_entries,
-                osqp_.solves,
-                ms(osqp_.first_s),
-                ms(osqp_.median_s),
-                osqp_.iterations_median,
+                f"{case.form} ({case.solver})",
+                ours.solves,
+                ms(ours.median_s),
+                ours.iterations_median,
                 cvx.solves,
                 ms(cvx.median_s),
                 ratio,
                 case.objective_max_abs_rel_diff if cvx.solves is not None else None,
             ]
         )
-        for solver, part in (("OSQP", osqp_), ("CVXOPT", cvx)):
-            if part.skipped:
-                notes.append(
-                    f"{case.rooms} rooms, N = {case.horizon}: {solver} skipped, {part.skipped}"
-                )
-    headers = ["rooms", "N", "duties", "gain entries", "OSQP solves", "first ms", "median ms"]
-    headers += ["iters", "CVXOPT solves", "CVXOPT median ms", "CVXOPT/OSQP", "max |rel diff|"]
+        if cvx.skipped:
+            notes.append(f"{case.rooms} rooms, N = {case.horizon}: CVXOPT skipped, {cvx.skipped}")
+    headers = ["rooms", "N", "N·R", "form (solver)", "solves", "median ms", "iters"]
+    headers += ["CVXOPT solves", "CVXOPT median ms", "CVXOPT/ours", "max |rel diff|"]
     log.out(markdown_table(headers, rows))
+    log.out()
+    log.out(
+        f"Fitted slope of log(time) against log(N·R): {format_cell(section.slope)} over all "
+        f"sizes, {format_cell(section.sparse_slope)} over the sparse ones (1 = linear)."
+        + (f" Figure: {section.figure}." if section.figure else "")
+    )
     if notes:
         log.out()
         for note in notes:

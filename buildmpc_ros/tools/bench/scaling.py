@@ -1,184 +1,140 @@
-"""Scaling section: QP solve time per step against the number of rooms and the horizon."""
+"""Scaling section: the controller's QP solve time per step against N·R, with its slope.
+
+Problems: :func:`~buildmpc_ros.core.mpc.recursion.random_recursion_problem` with ``group=3``
+(a building of repeated 3-room apartments: ARMAX-like recursions coupled within each
+apartment), solved by :class:`~buildmpc_ros.core.mpc.solvers.MpcQpSolver` as the controller
+does (condensed DAQP up to ``DENSE_MAX_DUTIES`` duties, sparse PIQP above), and by CVXOPT
+(tight tolerances, dense) where it is affordable.
+"""
 
 from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from pathlib import Path
 
 import numpy as np
 
-from buildmpc_ros.core.mpc.problem import MpcProblem, MpcWeights
-from buildmpc_ros.core.mpc.qp import AffineMpcSolver
+from buildmpc_ros.core.mpc.problem import MpcWeights
+from buildmpc_ros.core.mpc.recursion import random_recursion_problem
 from buildmpc_ros.core.mpc.reference import solve_with_cvxopt
-from buildmpc_ros.core.types import AffinePrediction
-from buildmpc_ros.core.units import DAY_S, HOUR_S
+from buildmpc_ros.core.mpc.solvers import MpcQpSolver
 from buildmpc_ros.tools.bench.log import Log
 from buildmpc_ros.tools.bench.records import ScalingPoint, ScalingSection
-from buildmpc_ros.tools.bench.settings import (
-    CVXOPT_DEFAULT_TOLERANCES,
-    BenchSettings,
-    relative_difference,
-)
+from buildmpc_ros.tools.bench.settings import BenchSettings, relative_difference
 from buildmpc_ros.tools.bench.timing import median, time_calls
 
-#: R of the scaling problems.
+#: R of the scaling problems (``random_recursion_problem``'s default weight).
 INPUT_WEIGHT = 1.0
-#: Comfort band of the scaling problems, °C: lower bound by day (07-22 h) and by night, upper.
-DAY_LOWER_C, NIGHT_LOWER_C, UPPER_C = 21.0, 20.0, 24.0
-STEP_S = 1800.0
+#: Rooms per apartment of the scaling buildings.
+APARTMENT_ROOMS = 3
 
 
-def random_building(
-    rng: np.random.Generator, rooms: int, step_s: float = STEP_S
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A random stable thermal model of ``rooms`` rooms on a ring, one state per room.
-
-    ``x[k+1] = A x[k] + b * u[k] + c_amb * ambient[k]``: each room loses heat to the ambient
-    (time constant chosen so that holding 21 °C at 2 °C takes a duty of 0.2-0.6) and exchanges
-    heat with its two ring neighbours (10-30 h); a unit duty raises the room by 0.05-0.5 K per
-    step. Rows of ``A`` are positive and sum to less than one, so the model is stable.
-
-    Returns
-    -------
-    a : (R, R) array
-    b : (R,) array, K per unit duty and step
-    c_amb : (R,) array, weight of the ambient temperature
-    """
-    dt_h = step_s / HOUR_S
-    b = rng.uniform(0.05, 0.5, rooms)
-    tau_amb = dt_h * 19.0 / (b * rng.uniform(0.2, 0.6, rooms))
-    tau_nb = rng.uniform(10.0, 30.0, rooms)
-    a = np.diag(1.0 - dt_h / tau_amb)
-    if rooms > 1:
-        for i in range(rooms):
-            for j in {(i - 1) % rooms, (i + 1) % rooms} - {i}:
-                a[i, i] -= dt_h / tau_nb[i] / 2.0
-                a[i, j] += dt_h / tau_nb[i] / 2.0
-    return a, b, dt_h / tau_amb
-
-
-def impulse_gains(a: np.ndarray, b: np.ndarray, horizon: int) -> np.ndarray:
-    """Gains (N, R, N, R) of the duty of step j on the temperature at the end of step k >= j."""
-    rooms = a.shape[0]
-    gain = np.zeros((horizon, rooms, horizon, rooms))
-    power = np.diag(b)
-    for lag in range(horizon):
-        for j in range(horizon - lag):
-            gain[j + lag, :, j, :] = power
-        power = a @ power
-    return gain
-
-
-class _ClosedLoop:
-    """Consecutive MPC problems along the closed loop of a random building.
-
-    :meth:`problem` first applies the previous plan's first duty (so the state carries over
-    passes), then builds the next problem; only the solve between them is timed.
-    """
-
-    def __init__(self, rng: np.random.Generator, rooms: int, horizon: int) -> None:
-        self.a, self.b, self.c_amb = random_building(rng, rooms)
-        self.gain = impulse_gains(self.a, self.b, horizon)
-        self.rooms, self.horizon = rooms, horizon
-        self.state = rng.uniform(20.0, 22.0, rooms)
-        self.ambient: np.ndarray | None = None
-        self.last: Any = None
-
-    def problem(self, step: int) -> tuple[AffinePrediction, MpcProblem]:
-        if self.last is not None:
-            duty = self.last.duty[0] if self.last.usable else np.zeros(self.rooms)
-            self.state = self.a @ self.state + self.c_amb * self.ambient[0] + self.b * duty
-        step_h = STEP_S / HOUR_S
-        day_h = DAY_S / HOUR_S
-        hours = (step + np.arange(self.horizon)) * step_h
-        self.ambient = 2.0 + 5.0 * np.sin(2 * np.pi * (hours - 9.0) / day_h)
-        offset = np.zeros((self.horizon, self.rooms))
-        free = self.state.copy()
-        for k in range(self.horizon):
-            free = self.a @ free + self.c_amb * self.ambient[k]
-            offset[k] = free
-        ends = (hours + step_h) % day_h
-        lower = np.where((ends >= 7.0) & (ends < 22.0), DAY_LOWER_C, NIGHT_LOWER_C)
-        problem = MpcProblem(
-            lower_c=np.repeat(lower[:, None], self.rooms, 1),
-            upper_c=np.full((self.horizon, self.rooms), UPPER_C),
+def _problems(rooms: int, horizon: int, count: int) -> list[tuple]:
+    """``count`` random problems of one size, from a seed of the size (deterministic)."""
+    rng = np.random.default_rng(1000 * rooms + horizon)
+    return [
+        random_recursion_problem(
+            rng, horizon, rooms, group=APARTMENT_ROOMS, input_weight=INPUT_WEIGHT
         )
-        return AffinePrediction(offset, self.gain), problem
+        for _ in range(count)
+    ]
 
 
-def _skips(point: ScalingPoint, settings: BenchSettings) -> None:
-    if point.gain_entries > settings.osqp_max_entries:
-        point.osqp.skipped = (
-            f"{point.gain_entries:,} structural gain entries > cap {settings.osqp_max_entries:,}"
-        )
+def scaling_case(rooms: int, horizon: int, settings: BenchSettings) -> ScalingPoint:
+    """The controller's solver and (within its cap) CVXOPT on random problems of one size."""
+    point = ScalingPoint(rooms, horizon)
+    weights = MpcWeights(INPUT_WEIGHT, settings.slack_weight)
+    problems = _problems(rooms, horizon, settings.scaling_solves)
+    solver = MpcQpSolver(horizon, rooms, weights)
+    point.form = "condensed" if horizon * rooms <= solver.dense_max_duties else "sparse"
+    # The problems are independent: each solve starts cold (no warm start carries over).
+    timing = time_calls(
+        lambda i: solver.solve(*problems[i], warm_start=False),
+        len(problems),
+        deadline=time.perf_counter() + settings.scaling_budget_s,
+        min_calls=2,
+    )
+    solutions = timing.results
+    point.solver = ",".join(sorted({s.solver for s in solutions}))
+    point.mpc.solves = timing.calls
+    point.mpc.first_s = timing.samples_s[0]
+    point.mpc.median_s = timing.median_s
+    point.mpc.iterations_median = median([float(s.iterations) for s in solutions])
     if point.duties > settings.cvxopt_max_variables:
         point.cvxopt.skipped = (
             f"{point.duties} duties > cap {settings.cvxopt_max_variables} (dense interior point)"
         )
-
-
-def _run_osqp(point: ScalingPoint, settings: BenchSettings, weights: MpcWeights) -> tuple:
-    """OSQP along the closed loop; the problems and objectives of the first pass."""
-    rng = np.random.default_rng(1000 * point.rooms + point.horizon)
-    loop = _ClosedLoop(rng, point.rooms, point.horizon)
-    solver = AffineMpcSolver(point.horizon, point.rooms, weights)
-    problems: list[tuple[Any, Any]] = []
-
-    def solve(case: tuple[AffinePrediction, MpcProblem]) -> Any:
-        loop.last = solver.solve(*case, warm_start=True)
-        return loop.last
-
-    def prepare(step: int) -> tuple[AffinePrediction, MpcProblem]:
-        case = loop.problem(step)
-        if len(problems) < settings.scaling_solves and not passes:
-            problems.append(case)
-        return case
-
-    passes: list[Any] = []
-    deadline = time.perf_counter() + settings.scaling_budget_s
-    for _ in range(settings.repeat):
-        passes.append(
-            time_calls(
-                solve, settings.scaling_solves, prepare=prepare, deadline=deadline, min_calls=2
-            )
-        )
-    samples = [s for timing in passes for s in timing.samples_s]
-    solutions = [s for timing in passes for s in timing.results]
-    objectives = [s.objective if s.usable else math.nan for s in passes[0].results]
-    # The first solve includes OSQP's set-up and factorisation: apart from the median.
-    point.osqp.solves = len(samples)
-    point.osqp.first_s = samples[0]
-    point.osqp.median_s = median(samples[1:])
-    point.osqp.iterations_median = median([float(s.iterations) for s in solutions[1:]])
-    return problems, objectives
-
-
-def scaling_case(rooms: int, horizon: int, settings: BenchSettings) -> ScalingPoint:
-    """OSQP (warm, along a closed loop) and CVXOPT (the same first problems) on one size."""
-    point = ScalingPoint(rooms, horizon, horizon * (horizon + 1) // 2 * rooms**2)
-    _skips(point, settings)
-    if point.osqp.skipped:
         return point
-    weights = MpcWeights(INPUT_WEIGHT, settings.slack_weight)
-    problems, objectives = _run_osqp(point, settings, weights)
-    if point.cvxopt.skipped:
-        return point
-    timing = time_calls(
-        lambda i: solve_with_cvxopt(*problems[i], weights, tolerances=CVXOPT_DEFAULT_TOLERANCES),
-        min(settings.cvxopt_solves, len(problems)),
+    affine = [(p.to_affine(), q) for p, q in problems[: settings.cvxopt_solves]]
+    reference = time_calls(
+        lambda i: solve_with_cvxopt(*affine[i], weights),
+        len(affine),
         deadline=time.perf_counter() + settings.scaling_budget_s,
-        min_calls=2,
+        min_calls=1,
     )
     diffs = [
-        relative_difference(objectives[i], reference.objective)
-        for i, reference in enumerate(timing.results)
-        if reference.usable and math.isfinite(objectives[i])
+        relative_difference(solutions[i].objective, ref.objective)
+        for i, ref in enumerate(reference.results)
+        if ref.usable and solutions[i].usable and math.isfinite(solutions[i].objective)
     ]
-    point.cvxopt.solves = timing.calls
-    point.cvxopt.median_s = timing.median_s
+    point.cvxopt.solves = reference.calls
+    point.cvxopt.first_s = reference.samples_s[0]
+    point.cvxopt.median_s = reference.median_s
+    point.cvxopt.iterations_median = median([float(s.iterations) for s in reference.results])
     point.objective_max_abs_rel_diff = max(abs(d) for d in diffs) if diffs else None
     return point
+
+
+def fitted_slope(points: list[ScalingPoint]) -> float | None:
+    """Slope of log(median time) against log(N·R) by least squares (None below 2 sizes)."""
+    pairs = [(p.duties, p.mpc.median_s) for p in points if p.mpc.median_s]
+    if len({d for d, _ in pairs}) < 2:
+        return None
+    x, y = np.log([d for d, _ in pairs]), np.log([t for _, t in pairs])
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def plot_scaling(section: ScalingSection, path: Path) -> Path:
+    """Log-log figure of the median solve time against N·R, with the fitted line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for horizon in sorted({p.horizon for p in section.cases}):
+        cases = [p for p in section.cases if p.horizon == horizon and p.mpc.median_s]
+        ax.loglog(
+            [p.duties for p in cases], [p.mpc.median_s for p in cases], "o", label=f"N = {horizon}"
+        )
+    cvx = [p for p in section.cases if p.cvxopt.median_s]
+    if cvx:
+        ax.loglog(
+            [p.duties for p in cvx],
+            [p.cvxopt.median_s for p in cvx],
+            "x",
+            color="grey",
+            label="CVXOPT (dense)",
+        )
+    measured = [p for p in section.cases if p.mpc.median_s]
+    if section.slope is not None and measured:
+        duties = np.array([p.duties for p in measured], float)
+        x, y = np.log(duties), np.log([p.mpc.median_s for p in measured])
+        intercept = float(np.mean(y - section.slope * x))
+        line = np.geomspace(duties.min(), duties.max(), 50)
+        label = f"fit: slope {section.slope:.2f}"
+        ax.loglog(line, np.exp(intercept) * line**section.slope, "k--", label=label)
+    ax.set_xlabel("duties N·R")
+    ax.set_ylabel("median solve time per step, s")
+    ax.set_title(f"MpcQpSolver on {APARTMENT_ROOMS}-room apartments (R = {section.input_weight:g})")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
 
 
 def run_scaling(settings: BenchSettings, log: Log) -> ScalingSection:
@@ -188,7 +144,10 @@ def run_scaling(settings: BenchSettings, log: Log) -> ScalingSection:
         began = time.perf_counter()
         cases.append(scaling_case(rooms, horizon, settings))
         log.info(f"  done in {time.perf_counter() - began:.1f} s")
-    return ScalingSection(INPUT_WEIGHT, settings.slack_weight, cases)
+    section = ScalingSection(INPUT_WEIGHT, settings.slack_weight, cases)
+    section.slope = fitted_slope(cases)
+    section.sparse_slope = fitted_slope([p for p in cases if p.form == "sparse"])
+    return section
 
 
-__all__ = ["impulse_gains", "random_building", "run_scaling", "scaling_case"]
+__all__ = ["fitted_slope", "plot_scaling", "run_scaling", "scaling_case"]

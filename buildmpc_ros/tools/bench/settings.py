@@ -131,10 +131,12 @@ class BenchSettings:
         (rooms, horizon) for rooms in (3, 10, 30, 100, 300, 1000) for horizon in (12, 24, 48)
     )
     scaling_solves: int = 10
-    cvxopt_solves: int = 3
+    cvxopt_solves: int = 2
     scaling_budget_s: float = 10.0
-    cvxopt_max_variables: int = 300
-    loop_days: float = 14.0
+    cvxopt_max_variables: int = 150
+    # Two days of each loop, extrapolated to a year: on a loaded 2-core machine 14 days of the
+    # hysteresis loop through ROS alone took a quarter of an hour.
+    loop_days: float = 2.0
     mpc_days: float = 2.0
     process_days: float = 1.5
     bag_days: float = 365.0
@@ -171,6 +173,7 @@ class BenchSettings:
             scaling_cases=((3, 12), (12, 12)),
             scaling_solves=4,
             cvxopt_solves=2,
+            cvxopt_max_variables=40,
             scaling_budget_s=5.0,
             loop_days=0.25,
             mpc_days=0.25,
