@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from buildmpc_ros.core.config import LoopConfig
+from buildmpc_ros.core.mpc.solvers import DENSE_MAX_DUTIES
 from buildmpc_ros.core.units import HOUR_S, MINUTE_S
 from buildmpc_ros.nodes.base import RELIABLE_QOS
 from buildmpc_ros.tools.bench.bags import CHUNK_BYTES, RSS_SAMPLES
@@ -24,7 +25,7 @@ from buildmpc_ros.tools.bench.records import (
     ScalingSection,
     SolverSection,
 )
-from buildmpc_ros.tools.bench.scaling import DAY_LOWER_C, NIGHT_LOWER_C, UPPER_C
+from buildmpc_ros.tools.bench.scaling import APARTMENT_ROOMS
 from buildmpc_ros.tools.bench.settings import (
     AFFINE_HORIZON,
     MSE_STEPS,
@@ -41,7 +42,9 @@ PAPER_SOLVERS = ("cvxopt", "cobyla")
 VERSIONED = {
     "numpy": "numpy",
     "scipy": "scipy",
-    "osqp": "osqp",
+    "daqp": "daqp",
+    "piqp": "piqp",
+    "clarabel": "clarabel",
     "cvxopt": "cvxopt",
     "torch": "torch",
     "sklearn": "scikit-learn",
@@ -104,9 +107,11 @@ def _solver_rows(section: SolverSection) -> list[list[Any]]:
                 case.solver + (" (paper's)" if reference else ""),
                 case.solves,
                 case.usable,
+                ms(case.solve_median_s),
                 ms(case.median_s),
                 ms(case.p99_s),
                 ms(case.max_s),
+                case.fallbacks,
                 ms(case.first_solve_s),
                 ms(case.model_median_s),
                 share,
@@ -123,9 +128,11 @@ _SOLVER_HEADERS = [
     "solver",
     "solves",
     "usable",
-    "median ms",
-    "p99 ms",
-    "max ms",
+    "solve ms",
+    "step ms",
+    "step p99 ms",
+    "step max ms",
+    "fallbacks",
     "warm-up ms",
     "model ms",
     "model share",
@@ -141,24 +148,42 @@ def _print_solver_times(section: SolverSection, settings: BenchSettings, log: Lo
         f"{settings.train_days:g} days of the hysteresis baseline from {settings.train_start}; "
         f"instants: consecutive heating steps from {settings.eval_start} (another simulated "
         "period, perfect forecasts). One untimed warm-up solve at the instant before the first "
-        "(a controller that has been running); OSQP and the convex-concave procedure (ccp) "
-        "warm-start over consecutive instants, CVXOPT (default tolerances) and COBYLA start "
-        "cold as in the paper."
+        "(a controller that has been running). Our solvers run through the controller as "
+        "the mpc_node calls it (MpcPolicy.step: features, prediction, comfort bounds, QP "
+        "build, solve, checks; mpc: DAQP on the condensed QP for small N·R, PIQP on the sparse "
+        "one for large, with the retry chain; ccp: the convex-concave procedure) and "
+        "warm-start over consecutive instants; CVXOPT (the tight tolerances of "
+        "core/mpc/reference.py) and COBYLA solve the same problems from the same prediction "
+        "and start cold as in the paper."
     )
     log.out()
     log.out(markdown_table(_SOLVER_HEADERS, _solver_rows(section)))
     log.out()
     log.out(
-        "warm-up ms: the untimed first solve (OSQP set-up; for ccp also the choice of the "
-        "Jacobian method). model ms: building the prediction (affine map, or the ICNN's input "
-        "timeline); model share: median fraction of the step spent in the model (for the ICNN "
-        "solvers including every forward evaluation inside the solver, not the backward passes "
-        "of its Jacobians); iters: OSQP ADMM iterations, CVXOPT interior-point "
-        "iterations, SLSQP iterations summed over the ccp linearisations, COBYLA model "
-        "evaluations. paper s: the paper's solve time (i7-7500U, R = 0) beside the run of its "
-        "solver."
+        "solve ms: the solver's own time (MpcSolution.solve_time_s: QP or NLP build and "
+        "solve); step ms: the whole controller step (references: prediction + solve), without "
+        "the messages (below); fallbacks: steps whose command was the fallback (references: "
+        "unusable plans). warm-up ms: the untimed first step (for ccp also the choice of the "
+        "Jacobian method). model ms: the prediction (features and the model's affine map, "
+        "recursion or ICNN plan model); model share: its median fraction of the step; iters: "
+        "solver iterations (DAQP/PIQP, CVXOPT interior-point, SLSQP summed over the ccp "
+        "linearisations, COBYLA model evaluations). paper s: the paper's solve time "
+        "(i7-7500U, R = 0) beside the run of its solver."
     )
     log.out()
+    messages = ", ".join(
+        f"{family} {format_cell(ms(value))} ms"
+        for family, value in section.message_median_s.items()
+    )
+    log.out(
+        "Building the step's two messages (duty_msg and MpcNode.plan_message), timed in the "
+        f"parent process (ROS messages would weigh on the worker's memory): {messages}."
+    )
+    log.out()
+    for case in section.cases:
+        if case.fallback_reasons:
+            reasons = "; ".join(f"{n} x {why}" for why, n in case.fallback_reasons.items())
+            log.out(f"- {case.family} {case.solver} R = {case.input_weight:g}: {reasons}")
 
 
 def settings_step_min() -> str:
@@ -218,8 +243,15 @@ def _print_memory(section: SolverSection, settings: BenchSettings, log: Log) -> 
         "at start (interpreter + the worker module), after importing the model's and the "
         "solver's libraries, after loading the model and the instants, and after all solves. "
         "solve traced: tracemalloc peak of one instant's model evaluation and solve (NumPy and "
-        "Python objects only; torch, OSQP and CVXOPT allocate in C outside it; COBYLA with "
-        f"{settings.traced_cobyla_iter} evaluations, as tracing slows it down many times)."
+        "Python objects only; torch, DAQP, PIQP and CVXOPT allocate in C outside it; COBYLA "
+        f"with {settings.traced_cobyla_iter} evaluations, as tracing slows it down many "
+        "times). Heavy libraries loaded by each worker (of torch, pandas, pvlib, rclpy, "
+        "sklearn): "
+        + "; ".join(
+            f"{m.family}/{m.solver} {', '.join(m.heavy_modules) or 'none'}"
+            for m in section.memory_mb
+        )
+        + "."
     )
 
 
@@ -229,10 +261,6 @@ def print_solvers(section: SolverSection, settings: BenchSettings, log: Log) -> 
     _print_solver_times(section, settings, log)
     _print_objectives(section, log)
     _print_memory(section, settings, log)
-    if section.failures:
-        log.out()
-        log.out(f"Unsolved instants kept for inspection: {len(section.failures)} in")
-        log.out(f"{Path(section.failures[0]).parent}")
     log.out()
     rows = [
         [family, m.dof, m.train_rows, m.fit_time_s, m.mse_12_steps_c2]
@@ -248,47 +276,47 @@ def print_solvers(section: SolverSection, settings: BenchSettings, log: Log) -> 
 
 
 def print_scaling(section: ScalingSection, settings: BenchSettings, log: Log) -> None:
-    log.out("## scaling: QP solve time per step against the number of rooms and the horizon")
+    log.out("## scaling: the controller's QP solve time per step against N·R")
     log.out()
     log.out(
-        "Random stable ring-coupled room models (0.05-0.5 K per unit duty and step), comfort "
-        f"{NIGHT_LOWER_C:g}/{DAY_LOWER_C:g}-{UPPER_C:g} °C, R = {section.input_weight:g}, "
-        f"λ = {settings.slack_weight:g}; consecutive problems along the "
-        "closed loop of the random model (OSQP warm-starts from the previous plan; its first "
-        "solve includes set-up and factorisation and is shown apart); CVXOPT (default "
-        "tolerances, dense) on the first of the same problems."
+        f"Random ARMAX-like recursions of buildings of {APARTMENT_ROOMS}-room apartments "
+        "(random_recursion_problem, group = 3), R = "
+        f"{section.input_weight:g}, λ = {settings.slack_weight:g}; independent problems, "
+        "each solved cold by MpcQpSolver as the controller does (condensed DAQP up to "
+        f"{DENSE_MAX_DUTIES} duties, sparse PIQP above; time: QP build + solve), and the "
+        "first of them by CVXOPT (tight tolerances, dense) within its size cap."
     )
     log.out()
     rows, notes = [], []
     for case in section.cases:
-        osqp_, cvx = case.osqp, case.cvxopt
-        ratio = None
-        if osqp_.median_s and cvx.median_s:
-            ratio = cvx.median_s / osqp_.median_s
+        ours, cvx = case.mpc, case.cvxopt
+        ratio = cvx.median_s / ours.median_s if ours.median_s and cvx.median_s else None
         rows.append(
             [
                 case.rooms,
                 case.horizon,
                 case.duties,
-                case.gain_entries,
-                osqp_.solves,
-                ms(osqp_.first_s),
-                ms(osqp_.median_s),
-                osqp_.iterations_median,
+                f"{case.form} ({case.solver})",
+                ours.solves,
+                ms(ours.median_s),
+                ours.iterations_median,
                 cvx.solves,
                 ms(cvx.median_s),
                 ratio,
                 case.objective_max_abs_rel_diff if cvx.solves is not None else None,
             ]
         )
-        for solver, part in (("OSQP", osqp_), ("CVXOPT", cvx)):
-            if part.skipped:
-                notes.append(
-                    f"{case.rooms} rooms, N = {case.horizon}: {solver} skipped, {part.skipped}"
-                )
-    headers = ["rooms", "N", "duties", "gain entries", "OSQP solves", "first ms", "median ms"]
-    headers += ["iters", "CVXOPT solves", "CVXOPT median ms", "CVXOPT/OSQP", "max |rel diff|"]
+        if cvx.skipped:
+            notes.append(f"{case.rooms} rooms, N = {case.horizon}: CVXOPT skipped, {cvx.skipped}")
+    headers = ["rooms", "N", "N·R", "form (solver)", "solves", "median ms", "iters"]
+    headers += ["CVXOPT solves", "CVXOPT median ms", "CVXOPT/ours", "max |rel diff|"]
     log.out(markdown_table(headers, rows))
+    log.out()
+    log.out(
+        f"Fitted slope of log(time) against log(N·R): {format_cell(section.slope)} over all "
+        f"sizes, {format_cell(section.sparse_slope)} over the sparse ones (1 = linear)."
+        + (f" Figure: {section.figure}." if section.figure else "")
+    )
     if notes:
         log.out()
         for note in notes:
