@@ -95,6 +95,7 @@ from buildmpc_ros.core.mpc.problem import (
     MpcProblem,
     MpcSolution,
     MpcWeights,
+    check_solver_arguments,
     clip_duty,
     evaluate_plan,
     resolve_weights,
@@ -308,17 +309,11 @@ class ConvexMpcSolver:
     ) -> None:
         if jacobian not in ("auto", *JACOBIAN_METHODS):
             raise ValueError(f"jacobian must be 'auto', 'vmap' or 'loop', got {jacobian!r}")
-        if horizon < 1 or rooms < 1:
-            raise ValueError(f"horizon and rooms must be >= 1, got {horizon}, {rooms}")
-        if time_limit_s is not None and not time_limit_s > 0:
-            raise ValueError(f"time_limit_s must be positive or None, got {time_limit_s}")
+        check_solver_arguments(horizon, rooms, weights, time_limit_s)
         if max_ccp_iter < 1 or max_iter < 1:
             raise ValueError("max_ccp_iter and max_iter must be >= 1")
         if not (ccp_tol >= 0 and ftol > 0):
             raise ValueError(f"ccp_tol must be >= 0 and ftol > 0, got {ccp_tol}, {ftol}")
-        if not isinstance(weights, MpcWeights):
-            raise ValueError(f"weights must be MpcWeights, got {type(weights)}")
-        weights.input_weight_per_room(rooms)
         self.horizon = int(horizon)
         self.rooms = int(rooms)
         self.weights = weights

@@ -200,6 +200,19 @@ class MpcSolution:
         )
 
 
+def check_solver_arguments(
+    horizon: int, rooms: int, weights: MpcWeights, time_limit_s: float | None
+) -> None:
+    """The checks every MPC solver makes of its set-up; ValueError naming the argument."""
+    if horizon < 1 or rooms < 1:
+        raise ValueError(f"horizon and rooms must be >= 1, got {horizon}, {rooms}")
+    if time_limit_s is not None and not time_limit_s > 0:
+        raise ValueError(f"time_limit_s must be positive or None, got {time_limit_s}")
+    if not isinstance(weights, MpcWeights):
+        raise ValueError(f"weights must be MpcWeights, got {type(weights)}")
+    weights.input_weight_per_room(rooms)  # validates a per-room weight's length
+
+
 def resolve_weights(problem: MpcProblem, default: MpcWeights) -> MpcWeights:
     """Return the problem's weights when it has its own, else ``default``."""
     return problem.weights if problem.weights is not None else default

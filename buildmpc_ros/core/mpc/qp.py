@@ -70,6 +70,7 @@ from buildmpc_ros.core.mpc.problem import (
     MpcProblem,
     MpcSolution,
     MpcWeights,
+    check_solver_arguments,
     clip_duty,
     evaluate_plan,
     resolve_weights,
@@ -141,17 +142,11 @@ class AffineMpcSolver:
         time_limit_s: float | None = None,
         polish: bool = True,
     ) -> None:
-        if horizon < 1 or rooms < 1:
-            raise ValueError(f"horizon and rooms must be >= 1, got {horizon}, {rooms}")
+        check_solver_arguments(horizon, rooms, weights, time_limit_s)
         if not (eps_abs > 0 and eps_rel >= 0):
             raise ValueError(f"eps_abs must be > 0 and eps_rel >= 0, got {eps_abs}, {eps_rel}")
         if max_iter < 1:
             raise ValueError(f"max_iter must be >= 1, got {max_iter}")
-        if time_limit_s is not None and not time_limit_s > 0:
-            raise ValueError(f"time_limit_s must be positive or None, got {time_limit_s}")
-        if not isinstance(weights, MpcWeights):
-            raise ValueError(f"weights must be MpcWeights, got {type(weights)}")
-        weights.input_weight_per_room(rooms)  # validates a per-room weight's length
         self.horizon = int(horizon)
         self.rooms = int(rooms)
         self.weights = weights

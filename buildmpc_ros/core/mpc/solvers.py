@@ -45,6 +45,7 @@ from buildmpc_ros.core.mpc.problem import (
     MpcProblem,
     MpcSolution,
     MpcWeights,
+    check_solver_arguments,
     clip_duty,
     evaluate_plan,
     resolve_weights,
@@ -310,13 +311,7 @@ class MpcQpSolver:
         time_limit_s: float | None = None,
         dense_max_duties: int = DENSE_MAX_DUTIES,
     ) -> None:
-        if horizon < 1 or rooms < 1:
-            raise ValueError(f"horizon and rooms must be >= 1, got {horizon}, {rooms}")
-        if time_limit_s is not None and not time_limit_s > 0:
-            raise ValueError(f"time_limit_s must be positive or None, got {time_limit_s}")
-        if not isinstance(weights, MpcWeights):
-            raise ValueError(f"weights must be MpcWeights, got {type(weights)}")
-        weights.input_weight_per_room(rooms)  # validates a per-room weight's length
+        check_solver_arguments(horizon, rooms, weights, time_limit_s)
         self.horizon = int(horizon)
         self.rooms = int(rooms)
         self.weights = weights
