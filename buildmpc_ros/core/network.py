@@ -490,3 +490,108 @@ def _sky_cache(weather):
         hit = (weather, irradiance.sky_state(weather))
         _SKY[key] = hit
     return hit[1]
+
+
+# Taylor degrees m and the largest ‖A‖₁ for which m terms meet double precision, from
+# Al-Mohy and Higham (2011), Table 3.1 (the values scipy's expm_multiply uses).
+_TAYLOR_THETA = {20: 1.44, 25: 2.43, 30: 3.54, 35: 4.7, 40: 6.0, 45: 7.2, 50: 8.5, 55: 9.9}
+
+
+class SparseStepper:
+    """Exact ZOH steps of a large network by the action of the matrix exponential.
+
+    For buildings whose dense step matrices are too large to compute per valve combination
+    (a block of apartments: thousands of nodes, 2^R combinations), the step
+    ``[x_next; energy_j] = expm(M(u) Δt) [x; 0; w]`` is evaluated as a truncated Taylor series
+    with scaling (Al-Mohy and Higham 2011, the algorithm of ``scipy.sparse.linalg.
+    expm_multiply``) on the sparse generator, with the degree and the number of sub-steps
+    fixed once from a bound on ‖M(u) Δt‖₁ over all valve states; the series stops early
+    once its terms fall below double precision. The generator is sparse (a few links per
+    node); the valves add four entries per open room.
+
+    Parameters
+    ----------
+    network : ThermalNetwork
+    step_s : float
+        Step length Δt, s.
+    """
+
+    def __init__(self, network: ThermalNetwork, step_s: float) -> None:
+        import scipy.sparse as sp
+
+        self.net = network
+        self.step_s = float(step_s)
+        R, nx, nf, nw = network.rooms, network.n_x, network.n_f, network.n_w
+        s = network._flow_scale
+        # The inputs are carried as constant states scaled by input_scale: a similarity
+        # transform (exact), which keeps the input columns from inflating the norm bound
+        # (the supply column alone collects every open panel).
+        self._input_scale = 1e-6
+        A, B, Fx, Fw = network.continuous(np.zeros(R))
+        n = nx + nf + nw
+        top = sp.hstack([sp.csr_matrix(A), sp.csr_matrix((nx, nf)), sp.csr_matrix(B)])
+        mid = sp.hstack([sp.csr_matrix(Fx / s), sp.csr_matrix((nf, nf)), sp.csr_matrix(Fw / s)])
+        base = sp.vstack([top, mid, sp.csr_matrix((nw, n))]).tocsr()
+        base[:, nx + nf :] *= self._input_scale
+        self._base = (base * self.step_s).tocsr()
+        panels = network.panel_index
+        rate = network.hydronic_w_k / network.capacity_j_k[panels] * self.step_s
+        rows_h = nx + HYDRONIC * R + np.arange(R)
+        # Valve terms per room (continuous(u)): panel diagonal, supply input, hydronic flow.
+        self._valve_rows = np.stack([panels, panels, rows_h, rows_h], axis=1)
+        self._valve_cols = np.stack(
+            [panels, np.full(R, nx + nf + W_SUP), panels, np.full(R, nx + nf + W_SUP)], axis=1
+        )
+        k = network.hydronic_w_k * self.step_s
+        self._valve_values = np.stack(
+            [-rate, rate * self._input_scale, -k / s, k / s * self._input_scale], axis=1
+        )
+        self._shape = (n, n)
+        everything = self._generator(np.ones(R, dtype=bool))
+        norm = float(abs(everything).sum(axis=0).max())
+        self.degree, self.substeps = min(
+            ((m, max(1, int(np.ceil(norm / theta)))) for m, theta in _TAYLOR_THETA.items()),
+            key=lambda pair: pair[0] * pair[1],
+        )
+
+    def _generator(self, valves: np.ndarray):
+        import scipy.sparse as sp
+
+        open_rooms = np.flatnonzero(valves)
+        if open_rooms.size == 0:
+            return self._base
+        delta = sp.csr_matrix(
+            (
+                self._valve_values[open_rooms].ravel(),
+                (self._valve_rows[open_rooms].ravel(), self._valve_cols[open_rooms].ravel()),
+            ),
+            shape=self._shape,
+        )
+        return (self._base + delta).tocsr()
+
+    def step(self, valves: np.ndarray, x: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Next state and the step's flow energies, ``(n_x + n_f,)``: °C then J (rows as
+        :meth:`ThermalNetwork.discrete`)."""
+        net = self.net
+        nx, nf = net.n_x, net.n_f
+        generator = self._generator(valves)
+        z = np.concatenate([x, np.zeros(nf), np.asarray(w, dtype=float) / self._input_scale])
+        scale = 1.0 / self.substeps
+        tolerance = 2.0**-53
+        rows = nx + nf  # the input rows stay constant: they do not enter the error test
+        for _ in range(self.substeps):
+            term = z
+            total = z.copy()
+            previous_norm = np.inf
+            for j in range(1, self.degree + 1):
+                term = generator @ term * (scale / j)
+                total += term
+                norm = np.abs(term[:rows]).max()
+                # Two consecutive negligible terms: the rest of the series is below rounding.
+                if norm + previous_norm <= tolerance * np.abs(total[:rows]).max():
+                    break
+                previous_norm = norm
+            z = total
+        out = z[: nx + nf]
+        out[nx:] *= net._flow_scale
+        return out

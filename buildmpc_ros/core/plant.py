@@ -30,6 +30,7 @@ from buildmpc_ros.core.network import (
     W_SUP,
     WATER_CP_J_KGK,
     SolarInputs,
+    SparseStepper,
     ThermalNetwork,
     hydronic_conductance_w_k,
     panel_effectiveness,
@@ -52,6 +53,10 @@ __all__ = [
 
 _HYDRONIC = HYDRONIC
 _SOLAR = FLOW_NAMES.index("solar")
+
+# Above this many states a dense step matrix per valve combination costs more than the
+# sparse exponential action per step (a block of apartments: thousands of nodes).
+SPARSE_STEPPING_ABOVE_STATES = 1000
 
 # Nodes of the Gauss-Legendre rule on [0, 1] used to average the duty sensitivities.
 _GL_POINTS = 8
@@ -203,6 +208,11 @@ class ThermalPlant:
         self._steps = 0
         self._chunk_len = max(1, int(np.ceil(DAY_S / self.step_s)))
         self._matrices: dict[bytes, tuple[np.ndarray, float]] = {}
+        self._sparse = (
+            SparseStepper(self.network, self.step_s)
+            if self.network.n_x > SPARSE_STEPPING_ABOVE_STATES
+            else None
+        )
         self._buffer = np.empty(self.network.n_x + self.network.n_w)
         self._heating_j = 0.0
         self._cooling_j = 0.0
@@ -312,15 +322,7 @@ class ThermalPlant:
         valves = self._check_valves(valve_open)
         chunk = self._chunk
         k = self._steps - chunk.first
-        key = valves.tobytes()
-        entry = self._matrices.get(key)
-        if entry is None:
-            entry = self._step_matrix(valves)
-            self._matrices[key] = entry
-        matrix, flow = entry
         R, nx, nf = self.network.rooms, self.network.n_x, self.network.n_f
-        buf = self._buffer
-        buf[:nx] = self._x
         w = chunk.w[k]
         factor = self._solar_gain_factor
         if not (isinstance(factor, float) and factor == 1.0):
@@ -328,8 +330,23 @@ class ThermalPlant:
             w[self._solar_columns] *= (
                 np.repeat(factor, self._solar_repeat) if np.ndim(factor) else factor
             )
-        buf[nx:] = w
-        out = matrix @ buf
+        if self._sparse is None:
+            key = valves.tobytes()
+            entry = self._matrices.get(key)
+            if entry is None:
+                entry = self._step_matrix(valves)
+                self._matrices[key] = entry
+            matrix, flow = entry
+            buf = self._buffer
+            buf[:nx] = self._x
+            buf[nx:] = w
+            out = matrix @ buf
+        else:
+            core = self._sparse.step(valves, self._x, w)
+            hydronic = core[nx + _HYDRONIC * R : nx + (_HYDRONIC + 1) * R].sum()
+            panels = core[self.network.panel_index].mean()
+            out = np.concatenate([core, [hydronic, panels]])
+            flow = float(self.network.mass_flow_kg_s @ valves)
         # The state and the flows are handed out as views: read-only keeps them intact.
         out.setflags(write=False)
         self._x = out[:nx]

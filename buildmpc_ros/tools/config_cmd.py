@@ -1,4 +1,6 @@
-"""``buildmpc config``: write the default params file (the building of config/apartment.yaml)."""
+"""``buildmpc config``: write the default params file (the building of config/apartment.yaml),
+or with ``--block FLOORSxUNITS`` a block of that apartment (:mod:`buildmpc_ros.core.block`):
+its building YAML and the params file the nodes and ``buildmpc run --config`` take."""
 
 from __future__ import annotations
 
@@ -97,8 +99,21 @@ NODE_DEFAULTS = {
 }
 
 
-def default_params_document() -> dict:
-    document = {"/**": {"ros__parameters": LoopConfig().to_dict()}}
+BLOCK_HEADER = """\
+# A block of {rooms} rooms: the apartment like the paper's test bed repeated over {floors}
+# floors x {units} units (buildmpc_ros/core/block.py). Party walls join the rooms of the units
+# side by side, floors join the storeys; the bottom storey rests on the ground, the top storey
+# has a flat roof. Rooms f<floor>_u<unit>_<room>, floor 1 at the bottom.
+#
+# Use: buildmpc run --config {params}
+#   or ros2 run buildmpc_ros <exe> --ros-args --params-file {params}
+# Written by `buildmpc config --block {floors}x{units}`.
+"""
+
+
+def default_params_document(config: LoopConfig | None = None) -> dict:
+    config = config if config is not None else LoopConfig()
+    document = {"/**": {"ros__parameters": config.to_dict()}}
     for node, params in NODE_DEFAULTS.items():
         document[node] = {"ros__parameters": params}
     return document
@@ -111,11 +126,63 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         description="Write the default ROS 2 params file: the building, comfort schedule, "
         "control step and every node's parameters.",
     )
-    parser.add_argument("--output", "-o", type=Path, help="file to write (default: stdout)")
+    parser.add_argument(
+        "--output",
+        "-o",
+        type=Path,
+        help="file to write (default: stdout); with --block a folder (default: .)",
+    )
+    parser.add_argument(
+        "--block",
+        metavar="FLOORSxUNITS",
+        help="write a block of the apartment instead, e.g. 4x8 (96 rooms): "
+        "block_FxU.yaml (the building) and block_FxU_params.yaml in --output",
+    )
     parser.set_defaults(handler=handle)
 
 
+def write_block(shape: str, folder: Path) -> tuple[Path, Path]:
+    """Write the block's building YAML and params file into ``folder``.
+
+    Returns
+    -------
+    (building_path, params_path)
+
+    Raises
+    ------
+    ValueError
+        A malformed or out-of-range shape, or ``folder`` is an existing file.
+    """
+    from buildmpc_ros.core.block import block_building, parse_block_shape
+    from buildmpc_ros.core.building import default_building
+
+    floors, units = parse_block_shape(shape)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"--output {folder} is a file; with --block it names a folder")
+    building = block_building(default_building(), floors, units)
+    config = LoopConfig(building=building)
+    folder.mkdir(parents=True, exist_ok=True)
+    stem = f"block_{floors}x{units}"
+    building_path = folder / f"{stem}.yaml"
+    params_path = folder / f"{stem}_params.yaml"
+    header = BLOCK_HEADER.format(
+        rooms=len(building.rooms), floors=floors, units=units, params=params_path.name
+    )
+    building_path.write_text(
+        header + yaml.safe_dump(building.to_dict(), sort_keys=False, width=100)
+    )
+    params_path.write_text(
+        header + yaml.safe_dump(default_params_document(config), sort_keys=False, width=100)
+    )
+    return building_path, params_path
+
+
 def handle(args: argparse.Namespace) -> int:
+    if args.block is not None:
+        paths = write_block(args.block, args.output if args.output is not None else Path("."))
+        for path in paths:
+            print(path)
+        return 0
     text = HEADER + yaml.safe_dump(default_params_document(), sort_keys=False, width=100)
     if args.output is None:
         print(text, end="")
