@@ -54,9 +54,10 @@ __all__ = [
 _HYDRONIC = HYDRONIC
 _SOLAR = FLOW_NAMES.index("solar")
 
-# Above this many states a dense step matrix per valve combination costs more than the
-# sparse exponential action per step (a block of apartments: thousands of nodes).
-SPARSE_STEPPING_ABOVE_STATES = 1000
+# Above this many rooms (2^R valve combinations, each a dense matrix exponential of the whole
+# network, hundreds of states per 3-room unit) the sparse exponential action per step is
+# cheaper than caching a step matrix per combination: a block of apartments.
+SPARSE_STEPPING_ABOVE_ROOMS = 6
 
 # Nodes of the Gauss-Legendre rule on [0, 1] used to average the duty sensitivities.
 _GL_POINTS = 8
@@ -210,7 +211,7 @@ class ThermalPlant:
         self._matrices: dict[bytes, tuple[np.ndarray, float]] = {}
         self._sparse = (
             SparseStepper(self.network, self.step_s)
-            if self.network.n_x > SPARSE_STEPPING_ABOVE_STATES
+            if self.network.rooms > SPARSE_STEPPING_ABOVE_ROOMS
             else None
         )
         self._buffer = np.empty(self.network.n_x + self.network.n_w)

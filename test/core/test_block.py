@@ -9,7 +9,7 @@ from buildmpc_ros.core import plant as plant_module
 from buildmpc_ros.core.block import ROOF, block_building, parse_block_shape, room_name
 from buildmpc_ros.core.building import BuildingConfig, default_building
 from buildmpc_ros.core.network import ThermalNetwork
-from buildmpc_ros.core.plant import FLOW_NAMES, ThermalPlant
+from buildmpc_ros.core.plant import FLOW_NAMES, SPARSE_STEPPING_ABOVE_ROOMS, ThermalPlant
 from buildmpc_ros.core.weather import default_weather
 
 START = float(np.datetime64("2025-01-10T00:00", "s").astype(np.int64))
@@ -23,6 +23,11 @@ def apartment() -> BuildingConfig:
 @pytest.fixture(scope="module")
 def block(apartment) -> BuildingConfig:
     return block_building(apartment, 2, 2)
+
+
+@pytest.fixture(scope="module")
+def network(block) -> ThermalNetwork:
+    return ThermalNetwork(block)
 
 
 @pytest.fixture(scope="module")
@@ -87,17 +92,17 @@ def test_neighbours_beside_above_and_below(block):
             assert name in neighbours[other]
 
 
-def test_network_couplings_are_symmetric(block):
-    net = ThermalNetwork(block)
+def test_network_couplings_are_symmetric(block, network):
+    net = network
     A, _, _, _ = net.continuous(np.zeros(len(block.rooms)))
     conductance = net.capacity_j_k[:, None] * A  # C A = G, symmetric for a passive network
     np.testing.assert_allclose(conductance, conductance.T, atol=1e-9 * np.abs(conductance).max())
 
 
-def test_identical_rooms_see_mirrored_boundaries(block):
-    # With the rooms all at one temperature and the boundaries at it too, nothing flows: no
-    # stray link to a boundary temperature the block does not have.
-    net = ThermalNetwork(block)
+def test_uniform_boundaries_give_a_uniform_block(block, network):
+    # With every boundary at one temperature the whole block settles at it: no stray link
+    # to a boundary the block does not have.
+    net = network
     w = np.zeros(net.n_w)
     w[:4] = 20.0  # ambient, supply, neighbouring unit, ground
     x = net.steady_state(np.zeros(len(block.rooms)), w)
@@ -126,8 +131,7 @@ def run_plant(plant: ThermalPlant, valves: np.ndarray):
 
 @pytest.mark.parametrize("sparse", [False, True])
 def test_first_law_of_a_small_block(block, weather, monkeypatch, sparse):
-    if sparse:
-        monkeypatch.setattr(plant_module, "SPARSE_STEPPING_ABOVE_STATES", 0)
+    monkeypatch.setattr(plant_module, "SPARSE_STEPPING_ABOVE_ROOMS", 0 if sparse else 1000)
     plant = ThermalPlant(block, weather, START, seed=1)
     assert (plant._sparse is not None) == sparse
     rng = np.random.default_rng(2)
@@ -147,11 +151,16 @@ def test_first_law_of_a_small_block(block, weather, monkeypatch, sparse):
     assert np.all(np.delete(flows["ground"], ground) == 0.0)
 
 
+def test_a_block_steps_sparse():
+    assert len(block_building(default_building(), 2, 2).rooms) > SPARSE_STEPPING_ABOVE_ROOMS
+
+
 def test_sparse_steps_equal_the_dense_steps(block, weather, monkeypatch):
     rng = np.random.default_rng(4)
     valves = held_valves(rng, 90, len(block.rooms), hold=30)
+    monkeypatch.setattr(plant_module, "SPARSE_STEPPING_ABOVE_ROOMS", 1000)
     dense = run_plant(ThermalPlant(block, weather, START), valves)
-    monkeypatch.setattr(plant_module, "SPARSE_STEPPING_ABOVE_STATES", 0)
+    monkeypatch.setattr(plant_module, "SPARSE_STEPPING_ABOVE_ROOMS", 0)
     sparse = run_plant(ThermalPlant(block, weather, START), valves)
     np.testing.assert_allclose(sparse[2], dense[2], rtol=0, atol=1e-9)
     for name in FLOW_NAMES:

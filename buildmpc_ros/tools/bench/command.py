@@ -12,6 +12,7 @@ from typing import Any
 
 from buildmpc_ros.nodes.graph import default_domain, free_domain_id
 from buildmpc_ros.tools.bench.bags import run_bags
+from buildmpc_ros.tools.bench.block import print_block, run_block
 from buildmpc_ros.tools.bench.datasets import prepare
 from buildmpc_ros.tools.bench.figures import make_figures
 from buildmpc_ros.tools.bench.log import Log
@@ -25,7 +26,12 @@ from buildmpc_ros.tools.bench.report import (
     print_solvers,
 )
 from buildmpc_ros.tools.bench.scaling import plot_scaling, run_scaling
-from buildmpc_ros.tools.bench.settings import DEFAULT_WORK_DIR, SECTIONS, BenchSettings
+from buildmpc_ros.tools.bench.settings import (
+    DEFAULT_WORK_DIR,
+    OPTIONAL_SECTIONS,
+    SECTIONS,
+    BenchSettings,
+)
 from buildmpc_ros.tools.bench.solvers import run_solvers
 from buildmpc_ros.tools.common import write_json
 
@@ -37,6 +43,7 @@ PRINTERS: dict[str, Callable[[Any, BenchSettings, Log], None]] = {
     "scaling": print_scaling,
     "loop": print_loop,
     "bags": print_bags,
+    "block": print_block,
 }
 
 
@@ -50,7 +57,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--only",
         default=",".join(SECTIONS),
-        help=f"comma-separated sections to run, of {','.join(SECTIONS)} (default: all)",
+        help=f"comma-separated sections to run, of {','.join(SECTIONS + OPTIONAL_SECTIONS)} "
+        f"(default: {','.join(SECTIONS)}; block: MPC on a 96-room block through ROS, ~15 min)",
     )
     parser.add_argument(
         "--repeat", type=int, default=1, help="passes over every timed measurement (default 1)"
@@ -100,16 +108,17 @@ def command_line(args: argparse.Namespace) -> str:
 
 def parse_sections(text: str) -> list[str]:
     wanted = [s.strip() for s in text.split(",") if s.strip()]
-    unknown = [s for s in wanted if s not in SECTIONS]
+    known = SECTIONS + OPTIONAL_SECTIONS
+    unknown = [s for s in wanted if s not in known]
     if unknown or not wanted:
-        raise ValueError(f"--only takes sections of {','.join(SECTIONS)}, got {text!r}")
-    return [s for s in SECTIONS if s in wanted]
+        raise ValueError(f"--only takes sections of {','.join(known)}, got {text!r}")
+    return [s for s in known if s in wanted]
 
 
 def _graph_domain(sections: list[str]) -> contextlib.AbstractContextManager:
     """A graph of its own for the ROS sections: never talk to another run's nodes on this
     machine (unless ``ROS_DOMAIN_ID`` names the domain to use)."""
-    if "ROS_DOMAIN_ID" in os.environ or not {"loop", "bags"} & set(sections):
+    if "ROS_DOMAIN_ID" in os.environ or not {"loop", "bags", "block"} & set(sections):
         return contextlib.nullcontext()
     return default_domain(free_domain_id())
 
@@ -154,6 +163,8 @@ def handle(args: argparse.Namespace) -> int:
                     section.figure = SCALING_FIGURE
             elif name == "loop":
                 section = run_loop_section(settings, prepared, log, not args.no_progress, work)
+            elif name == "block":
+                section = run_block(settings, work, args.fresh, log)
             else:
                 section = run_bags(settings, work, args.keep, log)
             section.wall_s = time.monotonic() - section_began

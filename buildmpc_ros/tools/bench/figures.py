@@ -93,6 +93,7 @@ def make_figures(report: BenchReport) -> Figures:
             years[key] = None if run is None else run.year_wall_s
             if run is not None and run.peak_rss_mb:
                 node_rss = run.peak_rss_mb.get("mpc_node")
+    block = report.sections.get("block")
     return Figures(
         date=report.machine["date"],
         command=report.command,
@@ -102,6 +103,7 @@ def make_figures(report: BenchReport) -> Figures:
         scaling_slope=slope,
         loop=years,
         mpc_node_peak_rss_mb=node_rss,
+        block=block.figures() if hasattr(block, "figures") else None,
     )
 
 

@@ -386,6 +386,7 @@ class Figures:
     scaling_slope: float | None
     loop: dict[str, float | None]
     mpc_node_peak_rss_mb: float | None = None
+    block: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
         payload: dict[str, Any] = {
@@ -399,6 +400,8 @@ class Figures:
         payload["scaling_slope"] = self.scaling_slope
         payload["loop"] = self.loop
         payload["mpc_node_peak_rss_mb"] = self.mpc_node_peak_rss_mb
+        if self.block is not None:
+            payload["block"] = self.block
         return payload
 
 

@@ -14,6 +14,8 @@ from typing import Any
 from buildmpc_ros.core.units import DAY_S, MINUTE_S
 
 SECTIONS = ("solvers", "scaling", "loop", "bags")
+#: Sections run only when named in ``--only`` (a whole-building run takes a quarter of an hour).
+OPTIONAL_SECTIONS = ("block",)
 FAMILIES = ("armax", "rf", "picnn", "ficnn")
 AFFINE_FAMILIES = ("armax", "rf")
 #: Solver pairs per family: (ours, the paper's reference). "mpc": the controller's QP solver
@@ -100,6 +102,12 @@ class BenchSettings:
         Replay slice: stop after this many messages ...
     replay_timeout_s : float
         ... or this much wall time.
+    block_floors, block_units : int
+        Shape of the block section's building (floors x units of the apartment).
+    block_train_start, block_train_days : str, float
+        Its baseline data set (core loop, hysteresis law) for ARMAX.
+    block_mpc_start, block_mpc_days : str, float
+        Its MPC-ARMAX run through the ROS graph.
     """
 
     quick: bool = False
@@ -142,6 +150,12 @@ class BenchSettings:
     bag_days: float = 365.0
     replay_messages: int = 100_000
     replay_timeout_s: float = 30.0
+    block_floors: int = 4
+    block_units: int = 8
+    block_train_start: str = "2024-12-20"
+    block_train_days: float = 21.0
+    block_mpc_start: str = "2025-01-10"
+    block_mpc_days: float = 2.0
 
     @classmethod
     def full(cls, repeat: int = 1) -> BenchSettings:
@@ -181,6 +195,10 @@ class BenchSettings:
             bag_days=20_000 / MESSAGES_PER_MINUTE / MINUTES_PER_DAY,
             replay_messages=2000,
             replay_timeout_s=10.0,
+            block_floors=2,
+            block_units=2,
+            block_train_days=3.0,
+            block_mpc_days=0.25,
         )
 
     def to_json(self) -> dict[str, Any]:
@@ -198,6 +216,7 @@ __all__ = [
     "MINUTES_PER_DAY",
     "MSE_STEPS",
     "OBJECTIVE_FLOOR",
+    "OPTIONAL_SECTIONS",
     "OURS",
     "PAPER_FIGURES",
     "SECTIONS",
