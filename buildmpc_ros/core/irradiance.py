@@ -24,6 +24,7 @@ surface of a building (:func:`solar_inputs`):
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +53,7 @@ def glazing_iam(aoi_deg: np.ndarray, panes: int) -> np.ndarray:
     return np.where(aoi < 90.0, iam, 0.0)
 
 
+@functools.lru_cache(maxsize=256)
 def diffuse_iam(tilt_deg: float, panes: int) -> tuple[float, float]:
     """Sky and ground diffuse angle modifiers of a glazing tilted ``tilt_deg`` (Marion)."""
     from pvlib.iam import marion_integrate
@@ -59,6 +61,8 @@ def diffuse_iam(tilt_deg: float, panes: int) -> tuple[float, float]:
     def function(aoi):
         return glazing_iam(aoi, panes)
 
+    # Cached: a numerical integral over the sky dome, the same for every window of a block
+    # that shares tilt and panes (two per window and room otherwise, most of a block's set-up).
     sky = float(marion_integrate(function, tilt_deg, "sky"))
     ground = float(marion_integrate(function, tilt_deg, "ground")) if tilt_deg > 0 else 0.0
     return sky, ground
