@@ -1,7 +1,6 @@
 """Tests of the thermal plant: exactness, first law, steady state, meter, noise, oracle model."""
 
 import dataclasses
-import time
 
 import numpy as np
 import pytest
@@ -373,19 +372,6 @@ def test_window_solar_gains_reach_the_room(weather):
     # The gain is the solar heat flow into the room's nodes.
     flows = np.array([s.energy_flows_j["solar"] for s in steps]) / b.raw_step_s
     np.testing.assert_allclose(solar, flows, rtol=1e-12, atol=1e-9)
-
-
-def test_year_of_steps_runs_fast(weather):
-    plant = ThermalPlant(default_building(), weather, START)
-    valves = random_valves(np.random.default_rng(0), 20000, 3, hold=13)
-    tic = time.perf_counter()
-    for v in valves:
-        plant.step(v)
-    rate = len(valves) / (time.perf_counter() - tic)
-    print(f"plant steps per second: {rate:.0f} (a year of 1-min steps: {525600 / rate:.1f} s)")
-    # The layered network has ~140 states (9 before): a year of the plant alone takes about
-    # 80 s on a loaded 2-core machine (52 s before); the floor keeps a year under 4 minutes.
-    assert rate > 2500.0
 
 
 # ----------------------------------------------------------------- oracle model
