@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.context import Context
@@ -18,10 +19,11 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
-from rclpy.time import Time
+from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Header
 
 from buildmpc_ros.bags import topics
+from buildmpc_ros.nodes.clock import SharedClock, set_sim_time
 
 #: Data topics: reliable, so that lock-step simulation loses nothing. The depth lets a
 #: subscriber in another process fall behind for a while (a recorder writing a chunk: a year
@@ -73,6 +75,11 @@ class BuildmpcNode(Node):
     any number of rooms can be given in one ROS 2 parameter YAML file; :meth:`parameters_dict`
     returns them as a nested dict for the typed configs of the core.
 
+    Sim time (``use_sim_time`` true at start-up): the node follows ``/clock`` with one
+    subscription of its own, :meth:`on_clock`, which sets the node clock and then calls
+    :meth:`on_tick`, instead of rclpy's time source beside a subscription of the node's;
+    :meth:`share_clock` moves it onto the one subscription of an in-process graph.
+
     Changes while running (``ros2 param set``, the ``set_parameters`` service): a name the node
     does not have is refused, and so is a value of another type (rclpy checks the declared
     type). Names in :attr:`LIVE_PARAMETERS` are checked by :meth:`live_update` against the
@@ -95,6 +102,40 @@ class BuildmpcNode(Node):
         self._pending_update: Callable[[], None] | None = None
         self.add_on_set_parameters_callback(self._check_parameter_change)
         self.add_post_set_parameters_callback(self._apply_parameter_change)
+        self._clock_subscription = None
+        if self.get_parameter("use_sim_time").value:
+            self._follow_clock()
+
+    def _follow_clock(self) -> None:
+        # rclpy's time source would subscribe /clock a second time; its clock stays attached
+        # to it (so a later use_sim_time false still switches the clock back to wall time)
+        # while this node sets it. Started on wall time, rclpy's time source is left alone.
+        time_source = getattr(self, "_time_source", None)
+        if time_source is None:  # another rclpy: keep its subscription, at one more callback
+            return
+        time_source.detach_node()
+        self._clock_subscription = self.create_subscription(
+            ClockMsg, topics.CLOCK, self.on_clock, RELIABLE_QOS
+        )
+
+    def on_clock(self, message: ClockMsg) -> None:
+        """A ``/clock`` tick: the node clock goes to it, then :meth:`on_tick`."""
+        set_sim_time(self.get_clock(), message.clock)
+        self.on_tick(stamp_to_s(message.clock))
+
+    def on_tick(self, time_s: float) -> None:
+        """Called with every ``/clock`` tick, s, after the node clock was set to it (a tick
+        before 1970 leaves the clock as it was). Nodes that act on ticks override this."""
+
+    def share_clock(self, shared: SharedClock) -> bool:
+        """Take the ticks from ``shared`` instead of a subscription of this node's own;
+        False (and nothing changes) if the node does not follow ``/clock`` itself."""
+        if self._clock_subscription is None:
+            return False
+        self.destroy_subscription(self._clock_subscription)
+        self._clock_subscription = None
+        shared.add(self.on_clock)
+        return True
 
     def declare_live_defaults(self, values: dict[str, Any]) -> None:
         """Declare the live parameters the params file left out (dotted name → effective
@@ -279,8 +320,14 @@ def stamp_to_s(stamp: Any) -> float:
 
 
 def s_to_stamp(time_s: float) -> Any:
-    """Seconds → ``builtin_interfaces/Time`` (rounded to the nanosecond)."""
-    return Time(nanoseconds=int(round(time_s * 1e9))).to_msg()
+    """Seconds → ``builtin_interfaces/Time`` (rounded to the nanosecond).
+
+    Raises ValueError for a time before 1970, as ``rclpy.time.Time`` does."""
+    nanoseconds = int(round(time_s * 1e9))
+    if nanoseconds < 0:
+        raise ValueError("Nanoseconds value must not be negative")
+    sec, nanosec = divmod(nanoseconds, 1_000_000_000)
+    return TimeMsg(sec=sec, nanosec=nanosec)
 
 
 def run_node(

@@ -6,6 +6,7 @@ import math
 from typing import Any
 
 import numpy as np
+from std_msgs.msg import Header
 
 from buildmpc_ros.core.estimator import StepEnergy
 from buildmpc_ros.core.sensing import RoomStateSample
@@ -136,7 +137,5 @@ def room_energy_msg(
     )
 
 
-def header(time_s: float, frame_id: str = "") -> Any:
-    from std_msgs.msg import Header
-
+def header(time_s: float, frame_id: str = "") -> Header:
     return Header(stamp=s_to_stamp(time_s), frame_id=frame_id)

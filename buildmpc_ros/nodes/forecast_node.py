@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import math
 
-from rosgraph_msgs.msg import Clock
-
 from buildmpc_ros.bags import topics
 from buildmpc_ros.core.config import LoopConfig
 from buildmpc_ros.core.forecast import ForecastErrorConfig, WeatherForecaster
@@ -29,7 +27,6 @@ from buildmpc_ros.nodes.base import (
     fault_schedule,
     run_node,
     s_to_stamp,
-    stamp_to_s,
 )
 from buildmpc_ros.nodes.convert import header
 
@@ -54,13 +51,10 @@ class ForecastNode(BuildmpcNode):
             WeatherForecast, topics.WEATHER_FORECAST, RELIABLE_QOS
         )
         self._last_issued = -math.inf
-        if self.get_parameter("use_sim_time").value:
-            self.create_subscription(Clock, topics.CLOCK, self.on_clock, RELIABLE_QOS)
-        else:
+        if not self.get_parameter("use_sim_time").value:  # on sim time: on_tick
             self.create_timer(1.0, lambda: self.at(self.now_s()))
 
-    def on_clock(self, message: Clock) -> None:
-        now_s = stamp_to_s(message.clock)
+    def on_tick(self, now_s: float) -> None:
         if not now_s >= 0.0:  # a wrapped stamp: no instant to forecast for
             self.get_logger().warning(
                 f"dropped: /clock at {now_s:.0f} s", throttle_duration_sec=60.0

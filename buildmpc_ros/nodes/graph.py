@@ -31,6 +31,7 @@ from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 
 from buildmpc_ros.nodes.base import RELIABLE_QOS, WAIT_SLICE_S, make_executor, s_to_stamp
+from buildmpc_ros.nodes.clock import SharedClock
 
 #: DDS domains :func:`free_domain_id` picks from: 1 .. DOMAIN_SPAN (0 is everyone's default).
 DOMAIN_SPAN = 100
@@ -91,9 +92,16 @@ class InProcessGraph:
         :func:`default_domain`, else 0.
     executor : {"events", "single"}
         rclpy's EventsExecutor (faster) or SingleThreadedExecutor.
+    share_clock : bool
+        Nodes on sim time that follow ``/clock`` themselves (every
+        :class:`~buildmpc_ros.nodes.base.BuildmpcNode`) take it from one subscription of the
+        graph instead (:class:`~buildmpc_ros.nodes.clock.SharedClock`): one callback per tick
+        instead of one per node. Off, each node keeps its own, as in a process of its own.
     """
 
-    def __init__(self, domain_id: int | None = None, executor: str = "events") -> None:
+    def __init__(
+        self, domain_id: int | None = None, executor: str = "events", share_clock: bool = False
+    ) -> None:
         if domain_id is None and "ROS_DOMAIN_ID" not in os.environ:
             domain_id = _default_domain_id
         self.context = Context()
@@ -104,6 +112,10 @@ class InProcessGraph:
         self.executor = make_executor(executor, self.context)
         self.nodes: list[Node] = []
         self._helpers: list[Node] = []
+        self.shared_clock: SharedClock | None = None
+        if share_clock:
+            clock_node = self.add_helper(Node("graph_clock", context=self.context))
+            self.shared_clock = SharedClock(clock_node, RELIABLE_QOS)
 
     def add_node(
         self,
@@ -123,6 +135,8 @@ class InProcessGraph:
         overrides = parameter_overrides(parameters)
         overrides.append(Parameter("use_sim_time", value=use_sim_time))
         node = node_class(context=self.context, cli_args=cli_args, parameter_overrides=overrides)
+        if self.shared_clock is not None and hasattr(node, "share_clock"):
+            node.share_clock(self.shared_clock)
         self.nodes.append(node)
         self.executor.add_node(node)
         return node

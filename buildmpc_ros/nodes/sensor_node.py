@@ -15,7 +15,6 @@ from __future__ import annotations
 import time
 
 from rclpy.clock import Clock, ClockType
-from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Temperature
 
 from buildmpc_ros.bags import topics
@@ -60,11 +59,8 @@ class SensorNode(BuildmpcNode):
         self._last_closed = -float("inf")
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self.on_watchdog, clock=wall)
-        if self.get_parameter("use_sim_time").value:
-            self.create_subscription(ClockMsg, topics.CLOCK, self.on_clock, RELIABLE_QOS)
 
-    def on_clock(self, message: ClockMsg) -> None:
-        now_s = stamp_to_s(message.clock)
+    def on_tick(self, now_s: float) -> None:
         if self.config.is_control_instant(now_s):
             self.begin_instant(now_s)
 

@@ -202,7 +202,7 @@ def run_loop(options: LoopOptions, progress: Any = None) -> LoopResult:
     if options.controller == "hysteresis_schedule":
         controller_params = _merge(shared, {"hysteresis": {"setpoint_source": "schedule"}})
     wall_start = time.monotonic()
-    with InProcessGraph(executor=options.executor) as graph:
+    with InProcessGraph(executor=options.executor, share_clock=True) as graph:
         plant = graph.add_node(
             PlantSimulatorNode,
             params_file=options.config,
