@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import contextlib
+import gc
 import math
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +24,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Header
 
 from buildmpc_ros.bags import topics
-from buildmpc_ros.nodes.clock import SharedClock, set_sim_time
+from buildmpc_ros.nodes.clock import SharedClock, Tick, read_tick
 
 #: Data topics: reliable, so that lock-step simulation loses nothing. The depth lets a
 #: subscriber in another process fall behind for a while (a recorder writing a chunk: a year
@@ -58,6 +59,23 @@ def make_executor(name: str = "events", context: Context | None = None) -> Execu
     real_stderr = sys.__stderr__ if sys.__stderr__ is not None else sys.stderr
     with contextlib.redirect_stderr(real_stderr):
         return EXECUTORS[name](context=context)
+
+
+@contextlib.contextmanager
+def frozen_heap() -> Iterator[None]:
+    """Leave what exists now (modules, weather tables, the nodes) out of Python's cyclic
+    garbage collection while the block runs.
+
+    A lock-step loop allocates and frees several message objects per callback, which sets off
+    a collection every few hundred steps, and each full one walks the whole heap of the
+    imported libraries again; frozen, it walks only what the loop itself made.
+    """
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 #: Parameters every rclpy node has; they are not part of a node's own configuration.
@@ -103,6 +121,7 @@ class BuildmpcNode(Node):
         self.add_on_set_parameters_callback(self._check_parameter_change)
         self.add_post_set_parameters_callback(self._apply_parameter_change)
         self._clock_subscription = None
+        self._tick_ns: int | None = None  # the last tick this node set its clock to
         if self.get_parameter("use_sim_time").value:
             self._follow_clock()
 
@@ -111,21 +130,34 @@ class BuildmpcNode(Node):
         # to it (so a later use_sim_time false still switches the clock back to wall time)
         # while this node sets it. Started on wall time, rclpy's time source is left alone.
         time_source = getattr(self, "_time_source", None)
-        if time_source is None:  # another rclpy: keep its subscription, at one more callback
-            return
-        time_source.detach_node()
+        if time_source is not None:  # (another rclpy: both set the clock, at one more callback)
+            time_source.detach_node()
         self._clock_subscription = self.create_subscription(
             ClockMsg, topics.CLOCK, self.on_clock, RELIABLE_QOS
         )
 
     def on_clock(self, message: ClockMsg) -> None:
         """A ``/clock`` tick: the node clock goes to it, then :meth:`on_tick`."""
-        set_sim_time(self.get_clock(), message.clock)
-        self.on_tick(stamp_to_s(message.clock))
+        self.apply_tick(read_tick(message.clock))
+
+    def apply_tick(self, tick: Tick) -> None:
+        """Set the node clock to ``tick`` (unless it cannot hold it), then :meth:`on_tick`."""
+        if tick.time is not None:
+            self.get_clock().set_ros_time_override(tick.time)
+            self._tick_ns = tick.time.nanoseconds
+        self.on_tick(tick.time_s)
 
     def on_tick(self, time_s: float) -> None:
         """Called with every ``/clock`` tick, s, after the node clock was set to it (a tick
         before 1970 leaves the clock as it was). Nodes that act on ticks override this."""
+
+    def clock_now_ns(self) -> int:
+        """The node clock, ns: the last tick while it runs on sim time (what ``now()`` would
+        return, without building a Time), else ``now()``."""
+        clock = self.get_clock()
+        if self._tick_ns is not None and clock.ros_time_is_active:
+            return self._tick_ns
+        return clock.now().nanoseconds
 
     def share_clock(self, shared: SharedClock) -> bool:
         """Take the ticks from ``shared`` instead of a subscription of this node's own;
@@ -134,7 +166,7 @@ class BuildmpcNode(Node):
             return False
         self.destroy_subscription(self._clock_subscription)
         self._clock_subscription = None
-        shared.add(self.on_clock)
+        shared.add(self.apply_tick)
         return True
 
     def declare_live_defaults(self, values: dict[str, Any]) -> None:
@@ -226,7 +258,7 @@ class BuildmpcNode(Node):
         """Whether ``stamp_s`` lies more than ``ahead_s`` ahead of the node clock or more than
         ``behind_s`` behind it; logs the drop. Unchecked until the clock runs (sim time before
         the first /clock): without a clock there is nothing to judge a stamp by."""
-        now_ns = self.get_clock().now().nanoseconds
+        now_ns = self.clock_now_ns()
         if now_ns == 0:
             return False
         now_s = now_ns * 1e-9
@@ -351,8 +383,9 @@ def run_node(
         node = factory()
         executor = make_executor()
         executor.add_node(node)
-        while rclpy.ok() and not (done is not None and done(node)):
-            executor.spin_once(timeout_sec=WAIT_SLICE_S)
+        with frozen_heap():
+            while rclpy.ok() and not (done is not None and done(node)):
+                executor.spin_once(timeout_sec=WAIT_SLICE_S)
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

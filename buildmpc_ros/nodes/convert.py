@@ -18,18 +18,32 @@ class MessageError(ValueError):
     """A message does not fit the configured rooms or carries invalid values."""
 
 
+#: Orders already worked out, by (message rooms, configured rooms): a graph's messages name
+#: the same rooms in the same order every step. Bounded: a flood of odd orders cannot grow it.
+_ORDERS: dict[tuple[tuple[str, ...], tuple[str, ...]], np.ndarray] = {}
+_MAX_ORDERS = 64
+
+
 def room_order(message_rooms: list[str], rooms: list[str], what: str) -> np.ndarray:
-    """Index array that maps the message's room order onto ``rooms``.
+    """Index array that maps the message's room order onto ``rooms`` (read-only).
 
     Raises
     ------
     MessageError
         If the message names unknown rooms, misses rooms or repeats one.
     """
+    key = (tuple(message_rooms), tuple(rooms))
+    order = _ORDERS.get(key)
+    if order is not None:
+        return order
     message_rooms = list(message_rooms)
     if sorted(message_rooms) != sorted(rooms) or len(set(message_rooms)) != len(message_rooms):
         raise MessageError(f"{what}: rooms {message_rooms} do not match the configured {rooms}")
-    return np.array([message_rooms.index(room) for room in rooms], dtype=int)
+    order = np.array([message_rooms.index(room) for room in rooms], dtype=int)
+    order.flags.writeable = False
+    if len(_ORDERS) < _MAX_ORDERS:
+        _ORDERS[key] = order
+    return order
 
 
 def vector(values: Any, length: int, what: str, finite: bool = True) -> np.ndarray:

@@ -28,6 +28,7 @@ from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
 from buildmpc_ros.nodes.base import RELIABLE_QOS, WAIT_SLICE_S, make_executor, s_to_stamp
@@ -80,6 +81,17 @@ def spin_until_done(executor: Executor, done: Callable[[], bool]) -> None:
     """Spin ``executor`` until ``done()`` is true, in finite waits."""
     while not done() and executor.context.ok():
         executor.spin_once(timeout_sec=WAIT_SLICE_S)
+
+
+def spin_until_future(executor: Executor, future: Future) -> None:
+    """Spin ``executor`` until ``future`` is done, in finite waits.
+
+    Unlike :func:`spin_until_done`, the executor dispatches callback after callback within
+    each wait without coming back here: the EventsExecutor then stays in its own loop (in
+    C++) for up to :data:`WAIT_SLICE_S`, instead of one Python round trip per callback.
+    """
+    while not future.done() and executor.context.ok():
+        executor.spin_until_future_complete(future, timeout_sec=WAIT_SLICE_S)
 
 
 class InProcessGraph:
@@ -262,4 +274,6 @@ __all__ = [
     "default_domain",
     "free_domain_id",
     "parameter_overrides",
+    "spin_until_done",
+    "spin_until_future",
 ]

@@ -15,9 +15,10 @@ from rclpy.task import Future
 
 from buildmpc_ros.core.config import LoopConfig, parse_time
 from buildmpc_ros.nodes.bag_recorder import BagRecorderNode
+from buildmpc_ros.nodes.base import frozen_heap
 from buildmpc_ros.nodes.energy_estimator import EnergyEstimatorNode
 from buildmpc_ros.nodes.forecast_node import ForecastNode
-from buildmpc_ros.nodes.graph import InProcessGraph, spin_until_done
+from buildmpc_ros.nodes.graph import InProcessGraph, spin_until_done, spin_until_future
 from buildmpc_ros.nodes.hysteresis_controller import HysteresisControllerNode
 from buildmpc_ros.nodes.plant_simulator import PlantSimulatorNode
 from buildmpc_ros.nodes.sensor_node import SensorNode
@@ -241,9 +242,10 @@ def run_loop(options: LoopOptions, progress: Any = None) -> LoopResult:
                 finished.set_result(True)
 
         timer = plant.create_timer(0.2, check, clock=RosClock(clock_type=ClockType.STEADY_TIME))
-        spin_until_done(graph.executor, lambda: plant.steps > 0 or finished.done())
-        clock_started_s = time.monotonic()
-        spin_until_done(graph.executor, finished.done)
+        with frozen_heap():
+            spin_until_done(graph.executor, lambda: plant.steps > 0 or finished.done())
+            clock_started_s = time.monotonic()
+            spin_until_future(graph.executor, finished)
         plant.destroy_timer(timer)
         if progress is not None:
             progress(total_s, total_s)
