@@ -35,6 +35,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Temperature
+from std_msgs.msg import Header
 
 from buildmpc_ros.bags import topics
 from buildmpc_ros.core.config import LoopConfig, parse_time
@@ -50,7 +51,7 @@ from buildmpc_ros.nodes.base import (
     run_node,
     s_to_stamp,
 )
-from buildmpc_ros.nodes.convert import MessageError, header, valves_from_msg, valves_msg
+from buildmpc_ros.nodes.convert import MessageError, header, valves_from_msg
 
 TIME_MODES = ("sim", "wall")
 #: Start-up: how long the graph's endpoints must stay unchanged before the first step, s.
@@ -108,6 +109,13 @@ class PlantSimulatorNode(BuildmpcNode):
         self.weather_pub = self.create_publisher(
             WeatherObservation, topics.WEATHER_OBSERVATION, RELIABLE_QOS
         )
+        # One message per raw-step topic, refilled every step: publishing serialises it at
+        # once and keeps nothing, and building them (each with its header) anew every raw step
+        # was a measurable part of the lock-step loop.
+        self._clock_msg = ClockMsg()
+        self._temperature_msgs = [Temperature(header=Header(frame_id=room)) for room in self.rooms]
+        self._valves_msg = ValveStates(room_names=list(self.rooms))
+        self._weather_msg = WeatherObservation()
         self.create_subscription(ValveStates, topics.VALVE_COMMAND, self.on_command, RELIABLE_QOS)
         if self.time_mode == "sim":
             self._started_wall_s = self._wall.now().nanoseconds * 1e-9
@@ -243,40 +251,43 @@ class PlantSimulatorNode(BuildmpcNode):
                         publisher.wait_for_all_acked(Duration(seconds=5.0))
                     self.done = True
             return
+        stamp = s_to_stamp(time_s)
         if self.time_mode == "sim":
-            self.clock_pub.publish(ClockMsg(clock=s_to_stamp(time_s)))
+            self._clock_msg.clock = stamp
+            self.clock_pub.publish(self._clock_msg)
         step = self._last_step
         measured = self.plant.measure() if step is None else step.measured_temperature_c
         noise_var = self.config.building.sensor_noise_k**2
         faults = self.faults
-        stamp_s = time_s if faults is None else faults.reported_stamp_s(time_s)
-        for room, publisher, value in zip(self.rooms, self.temperature_pubs, measured, strict=True):
+        reading_stamp = stamp if faults is None else s_to_stamp(faults.reported_stamp_s(time_s))
+        for room, publisher, message, value in zip(
+            self.rooms, self.temperature_pubs, self._temperature_msgs, measured, strict=True
+        ):
             if faults is None:
                 reported_c = float(value)
             else:
                 reported_c = faults.reported_temperature_c(room, time_s, value)
             if reported_c is None:  # silent sensor
                 continue
-            publisher.publish(
-                Temperature(
-                    header=header(stamp_s, room), temperature=reported_c, variance=noise_var
-                )
-            )
+            message.header.stamp = reading_stamp
+            message.temperature = reported_c
+            message.variance = noise_var
+            publisher.publish(message)
         meter_stopped = faults is not None and faults.meter_stopped(time_s)
         if not meter_stopped:
             self.meter_pub.publish(self.meter_message(time_s, step))
         if faults is not None:
             self.log_faults(time_s, meter_stopped)
         applied = self.valves if step is None else step.valve_open
-        self.valve_pub.publish(valves_msg(time_s, self.rooms, applied))
+        self._valves_msg.header.stamp = stamp
+        self._valves_msg.open = [bool(v) for v in applied]
+        self.valve_pub.publish(self._valves_msg)
         ambient, ghi = self.plant.weather_now()
-        self.weather_pub.publish(
-            WeatherObservation(
-                header=header(time_s),
-                ambient_temperature_c=float(ambient),
-                global_horizontal_irradiance_w_m2=float(ghi),
-            )
-        )
+        weather = self._weather_msg
+        weather.header.stamp = stamp
+        weather.ambient_temperature_c = float(ambient)
+        weather.global_horizontal_irradiance_w_m2 = float(ghi)
+        self.weather_pub.publish(weather)
         if self.time_mode == "sim":
             self._waiting = True
             self._waiting_since_s = self._wall.now().nanoseconds * 1e-9

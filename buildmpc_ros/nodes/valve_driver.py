@@ -21,8 +21,15 @@ from buildmpc_ros.bags import topics
 from buildmpc_ros.core.config import LoopConfig
 from buildmpc_ros.core.pwm import PwmConfig, PwmDriver
 from buildmpc_ros.msg import DutyCycles, ValveStates
-from buildmpc_ros.nodes.base import RELIABLE_QOS, BuildmpcNode, ConfigError, run_node, stamp_to_s
-from buildmpc_ros.nodes.convert import MessageError, duty_from_msg, valves_msg
+from buildmpc_ros.nodes.base import (
+    RELIABLE_QOS,
+    BuildmpcNode,
+    ConfigError,
+    run_node,
+    s_to_stamp,
+    stamp_to_s,
+)
+from buildmpc_ros.nodes.convert import MessageError, duty_from_msg
 
 TICK_SOURCES = ("plant", "timer")
 
@@ -51,6 +58,9 @@ class ValveDriverNode(BuildmpcNode):
             raise ConfigError(str(error)) from None
         self.rooms = self.config.room_names
         self.publisher = self.create_publisher(ValveStates, topics.VALVE_COMMAND, RELIABLE_QOS)
+        # Refilled for every command (publishing serialises it at once and keeps nothing):
+        # one command per raw step.
+        self._command_msg = ValveStates(room_names=list(self.rooms))
         self.create_subscription(DutyCycles, topics.DUTY_CYCLES, self.on_duty, RELIABLE_QOS)
         self._waiting_tick: float | None = None
         self._latest_period_s: float | None = None
@@ -107,7 +117,10 @@ class ValveDriverNode(BuildmpcNode):
 
     def command(self, tick_s: float) -> None:
         self._waiting_tick = None
-        self.publisher.publish(valves_msg(tick_s, self.rooms, self.driver.valve_states(tick_s)))
+        message = self._command_msg
+        message.header.stamp = s_to_stamp(tick_s)
+        message.open = [bool(v) for v in self.driver.valve_states(tick_s)]
+        self.publisher.publish(message)
 
 
 def main(args=None) -> int:
