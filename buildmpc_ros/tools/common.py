@@ -1,4 +1,4 @@
-"""Helpers the tools share: artefact digests, JSON cleaning, worker pools, tables.
+"""Helpers the tools share: artefact digests, JSON cleaning, worker threads, tables.
 
 Each exists once here; a tool that needs one imports it from this module.
 """
@@ -9,18 +9,13 @@ import dataclasses
 import hashlib
 import json
 import math
-import multiprocessing
 import sys
-from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
-
-Task = TypeVar("Task")
-Result = TypeVar("Result")
 
 
 def digest(payload: Any, length: int = 12) -> str:
@@ -28,6 +23,27 @@ def digest(payload: Any, length: int = 12) -> str:
     JSON does not know are written with ``str``): the key of a cached artefact."""
     text = json.dumps(jsonable(payload), sort_keys=True, default=str)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:length]
+
+
+def data_digest(value: Any, length: int = 12) -> str:
+    """A short SHA-256 digest of a data set's content: of every array's dtype, shape and bytes
+    (a dataclass through its fields, in order; other values as canonical JSON). The part of a
+    unit's key that says which data it ran on, without writing the arrays out as text."""
+    hasher = hashlib.sha256()
+
+    def feed(item: Any) -> None:
+        if dataclasses.is_dataclass(item) and not isinstance(item, type):
+            for spec in dataclasses.fields(item):
+                hasher.update(spec.name.encode("utf-8"))
+                feed(getattr(item, spec.name))
+        elif isinstance(item, np.ndarray):
+            hasher.update(f"{item.dtype.str}{item.shape}".encode())
+            hasher.update(np.ascontiguousarray(item).tobytes())
+        else:
+            hasher.update(json.dumps(jsonable(item), sort_keys=True, default=str).encode())
+
+    feed(value)
+    return hasher.hexdigest()[:length]
 
 
 def jsonable(value: Any) -> Any:
@@ -80,58 +96,16 @@ def torch_threads(count: int = 1, needed: bool = True) -> Iterator[None]:
         torch.set_num_threads(previous)
 
 
-def limit_worker_threads(uses_torch: bool = False) -> None:
-    """Worker-process set-up: one BLAS thread, and one torch thread if the work uses torch."""
+def limit_worker_threads(uses_torch: bool = False, threads: int = 1) -> None:
+    """Worker-process set-up: ``threads`` BLAS threads, and as many torch threads if the work
+    uses torch (1, the default, gives the same numbers in every process)."""
     from threadpoolctl import threadpool_limits
 
-    threadpool_limits(limits=1)
+    threadpool_limits(limits=threads)
     if uses_torch:
         import torch
 
-        torch.set_num_threads(1)
-
-
-def run_pool(
-    function: Callable[[Task], Result],
-    tasks: Sequence[Task],
-    jobs: int,
-    desc: str = "",
-    progress: bool = True,
-    initializer: Callable[..., None] | None = None,
-    initargs: tuple[Any, ...] = (),
-) -> list[Result]:
-    """``[function(t) for t in tasks]``, in ``jobs`` worker processes (1: in this one).
-
-    Workers are always spawned, never forked: the parent may hold torch's or OpenMP's
-    threads, which a fork copies in an unusable state. Results keep the order of ``tasks``.
-    ``initializer(*initargs)`` runs once per worker (and once here when ``jobs`` is 1).
-    """
-    from tqdm import tqdm
-
-    bar = tqdm(total=len(tasks), desc=desc, unit="run", disable=not (progress and is_tty()))
-    results: list[Any] = [None] * len(tasks)
-    try:
-        if jobs <= 1 or len(tasks) <= 1:
-            if initializer is not None:
-                initializer(*initargs)
-            for index, task in enumerate(tasks):
-                results[index] = function(task)
-                bar.update()
-            return results
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(
-            max_workers=min(jobs, len(tasks)),
-            mp_context=context,
-            initializer=initializer,
-            initargs=initargs,
-        ) as pool:
-            futures = {pool.submit(function, task): i for i, task in enumerate(tasks)}
-            for future in as_completed(futures):
-                results[futures[future]] = future.result()
-                bar.update()
-        return results
-    finally:
-        bar.close()
+        torch.set_num_threads(threads)
 
 
 def is_tty() -> bool:
@@ -182,6 +156,7 @@ def format_number(value: float) -> str:
 
 
 __all__ = [
+    "data_digest",
     "digest",
     "format_cell",
     "format_number",
@@ -189,7 +164,6 @@ __all__ = [
     "jsonable",
     "limit_worker_threads",
     "markdown_table",
-    "run_pool",
     "torch_threads",
     "write_json",
 ]

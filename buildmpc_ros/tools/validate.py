@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 from pathlib import Path
 
 from buildmpc_ros.core import validation
-from buildmpc_ros.tools.common import format_number, markdown_table, write_json
+from buildmpc_ros.tools.cluster import Engine, UnitStore, add_engine_arguments, run_units
+from buildmpc_ros.tools.common import data_digest, digest, format_number, markdown_table, write_json
 
 CHARTS = {
     "annual_loads": (
@@ -63,6 +65,17 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--no-charts", action="store_true", help="skip the PNG charts")
     parser.add_argument(
+        "--jobs", type=int, default=1, help="local worker processes (default 1: none)"
+    )
+    parser.add_argument(
+        "--cache-dir",
+        type=Path,
+        default=Path("results/tmp/validate"),
+        help="folder of the stored case results (default: %(default)s)",
+    )
+    add_engine_arguments(parser, "reuse the case results stored in CACHE_DIR")
+    parser.add_argument("--no-progress", action="store_true", help="no progress report")
+    parser.add_argument(
         "--apartment",
         action="store_true",
         help="report the default apartment instead (free-floating and baseline fortnights, "
@@ -81,21 +94,34 @@ def handle(args: argparse.Namespace) -> int:
     names = [c.strip() for c in args.cases.split(",") if c.strip()]
     if not names:
         raise ValueError("--cases names no case")
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    engine = Engine.from_args(args, args.jobs, progress=not args.no_progress)
     cases = [validation.load_case(name) for name in names]
     weather = load_weather(args.weather) if args.weather else None
     references = validation.load_references()
+    sensitive = [c for c in cases if c.name in SENSITIVITY_CASES]
+    variants = sensitivity_units(sensitive, weather)
+    # Every case and every variant of the sensitivity is one unit: all run together.
+    units = [(case, weather) for case in cases] + [unit for *_, unit in variants]
+    keys = [case_key(case, case_weather) for case, case_weather in units]
+    store = UnitStore(args.cache_dir / "cases")
+    metrics = run_units(case_metrics, units, keys, engine, store=store, desc="cases").results
     figures: dict[str, dict[str, float]] = {}
-    for case in cases:
-        result = validation.run_case(case, weather)
-        figures[case.name] = result.metrics
-        print(f"{case.name}: " + ", ".join(f"{k} {v:.3f}" for k, v in result.metrics.items()))
+    for case, result in zip(cases, metrics[: len(cases)], strict=True):
+        figures[case.name] = result
+        print(f"{case.name}: " + ", ".join(f"{k} {v:.3f}" for k, v in result.items()))
     args.output.mkdir(parents=True, exist_ok=True)
     charts = [] if args.no_charts else write_charts(figures, references, args.output)
     weather_name = args.weather.name if args.weather else None
     report = render_report(figures, references, charts, cases, weather_name)
-    sensitive = [c for c in cases if c.name in SENSITIVITY_CASES]
     if sensitive:
-        report += render_sensitivity(sensitivity(sensitive, weather), references)
+        changed = metrics[len(cases) :]
+        rows = [
+            (name, metric, label, figures[name][metric], result[metric])
+            for (name, metric, label, _), result in zip(variants, changed, strict=True)
+        ]
+        report += render_sensitivity(rows, references)
     (args.output / "report.md").write_text(report, encoding="utf-8")
     if args.json:
         write_json(args.json, figures)
@@ -131,21 +157,36 @@ def _variants(case) -> dict:
     }
 
 
-def sensitivity(cases, weather) -> list[tuple[str, str, str, float, float]]:
-    """(case, metric, variant, baseline value, changed value) for each variant."""
+def sensitivity_units(cases, weather) -> list[tuple[str, str, str, tuple]]:
+    """(case, metric, variant, unit) for each variant of each case: the unit is the changed
+    (case, weather) whose ``metric`` is set beside the case's own figure."""
     rows = []
     for case in cases:
         metric = SENSITIVITY_CASES[case.name]
         own = weather if weather is not None else _load(case)
-        base = validation.run_case(case, own).metrics[metric]
         for label, (building, no_sky) in _variants(case).items():
             varied = own
             if no_sky:
                 varied = dataclasses.replace(own, sky_temperature_c=own.ambient_c.copy())
             changed = dataclasses.replace(case, building=building)
-            value = validation.run_case(changed, varied).metrics[metric]
-            rows.append((case.name, metric, label, base, value))
+            rows.append((case.name, metric, label, (changed, varied)))
     return rows
+
+
+def case_metrics(unit: tuple) -> dict[str, float]:
+    """The figures of one (case, weather or None) unit (runs on a worker)."""
+    case, weather = unit
+    return {k: float(v) for k, v in validation.run_case(case, weather).metrics.items()}
+
+
+def case_key(case, weather) -> str:
+    """Key of a unit's stored figures: the case (building, thermostat) and the weather's
+    content (the case's own file when ``weather`` is None)."""
+    if weather is None:
+        weather_key = hashlib.sha256(Path(case.weather_file).read_bytes()).hexdigest()
+    else:
+        weather_key = data_digest(weather, length=64)
+    return f"{case.name}-{digest({'case': case, 'weather': weather_key}, length=20)}"
 
 
 def _load(case):

@@ -26,13 +26,16 @@ sensor and meter noise stream for every controller, another one than in training
 Cache (``--cache``, default ``results/tmp/compare``, not committed): the training set
 (``datasets/``), the model files (``models/``) and a record of every closed-loop run
 (``runs/``: its data set CSV and a JSON of the rest), each keyed by a digest of what it
-depends on. Training sets and models are reused whenever their key matches; run records only
-with ``--reuse-runs`` (to redo the analysis of an identical run without running it again),
-since a record does not know which version of the code made it. Everything crosses the
-process boundary as plain data, and nothing read from the cache can execute code.
+depends on. Training sets and models are reused whenever their key matches; run records with
+``--resume`` (the default; an interrupted comparison runs only what is missing), and
+``--no-resume`` runs everything again, as after a change of the code (a record does not know
+which version of the code made it). Fits and runs are units of work on ``dask.distributed``
+(:mod:`buildmpc_ros.tools.cluster`: ``--jobs`` local workers or ``--scheduler ADDRESS``; the
+workers write the models and records, so a remote cluster needs the cache folder shared).
+Nothing read from the cache can execute code.
 
 Modules: :mod:`.options` (what runs, the paper's settings), :mod:`.cache` (keys, training set,
-run records), :mod:`.runs` (model fits and closed-loop runs in worker processes),
+run records), :mod:`.runs` (model fits and closed-loop runs as units of work),
 :mod:`.summary` (typed run summaries and their comparisons), :mod:`.analysis` (HDSD/CDSD
 regressions), :mod:`.figures`, :mod:`.tables` (Markdown tables, ``summary.csv``), :mod:`.report`
 (``report.md``), :mod:`.command` (the whole comparison and its

@@ -11,6 +11,7 @@ from typing import Any
 
 from buildmpc_ros.core.config import LoopConfig, format_time
 from buildmpc_ros.core.types import Dataset
+from buildmpc_ros.tools.cluster import add_engine_arguments
 from buildmpc_ros.tools.common import write_json
 from buildmpc_ros.tools.compare.analysis import DailySamples, daily_samples, degree_day_analysis
 from buildmpc_ros.tools.compare.cache import RunOutput, TrainingSet, training_dataset
@@ -271,13 +272,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--quick", action="store_true", help="short training and periods, small models (tests)"
     )
-    parser.add_argument("--jobs", type=int, help=f"worker processes (default {DEFAULTS['jobs']})")
     parser.add_argument(
-        "--reuse-runs",
-        action="store_true",
-        help="take closed-loop runs from the records of an identical earlier run in the cache "
-        "(the records do not know the code version that made them)",
+        "--jobs", type=int, help=f"local worker processes (default {DEFAULTS['jobs']})"
     )
+    add_engine_arguments(
+        parser,
+        "take closed-loop runs from the records of identical earlier runs in the cache (the "
+        "records do not know the code version that made them)",
+    )
+    # The option's earlier name: --resume is now the default.
+    parser.add_argument("--reuse-runs", action="store_true", help=argparse.SUPPRESS)
     add_weather_argument(parser)
     parser.add_argument(
         "--train-weather",
@@ -332,7 +336,12 @@ def options_from_args(args: argparse.Namespace) -> tuple[CompareOptions, list[st
         values.setdefault("train_days", QUICK_TRAIN_DAYS)
         values.setdefault("days", QUICK_DAYS)
     options = CompareOptions(
-        quick=quick, progress=not args.no_progress, reuse_runs=bool(args.reuse_runs), **values
+        quick=quick,
+        progress=not args.no_progress,
+        reuse_runs=bool(args.resume or args.reuse_runs),
+        scheduler=args.scheduler,
+        worker_threads=args.worker_threads,
+        **values,
     )
     return options, explicit
 

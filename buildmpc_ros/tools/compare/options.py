@@ -14,6 +14,7 @@ from typing import Any
 from buildmpc_ros.core.config import parse_time
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING
 from buildmpc_ros.core.units import DAY_S
+from buildmpc_ros.tools.cluster import Engine
 
 #: Every controller ``compare`` knows, in the order of the tables.
 CONTROLLERS = ("hysteresis", "hysteresis_schedule", "armax", "rf", "picnn", "ficnn", "oracle")
@@ -108,13 +109,18 @@ class CompareOptions:
         Short training (two runs of ``train_days`` ending at each period's start), small
         forest and few ICNN epochs: for tests and CI.
     jobs : int
-        Worker processes for training and closed-loop runs (1: in this process).
+        Local worker processes for training and closed-loop runs (1: in this process).
     progress : bool
-        Show progress bars (on a terminal).
+        Show progress (a bar on a terminal, a line every 30 s elsewhere).
     reuse_runs : bool
         Take closed-loop runs from the records of an earlier, identical run (same
-        configuration, period, seed, settings and model file) instead of running them again.
-        Off by default: a record does not know the version of the code that made it.
+        configuration, period, seed, settings and model file) instead of running them again
+        (``--resume``, the default). A record does not know the version of the code that made
+        it: after a change of the code, ``--no-resume``.
+    scheduler : str or None
+        Address of a ``dask.distributed`` scheduler to run on instead of local workers.
+    worker_threads : int
+        torch and BLAS threads per worker.
     weather : str
         Weather file of the evaluation runs (and of the training runs without
         ``train_weather``); empty: the packaged PVGIS year. Its site becomes the building's.
@@ -138,6 +144,8 @@ class CompareOptions:
     reuse_runs: bool = False
     weather: str = ""
     train_weather: str = ""
+    scheduler: str | None = None
+    worker_threads: int = 1
 
     def __post_init__(self) -> None:
         for name in ("train_start", "heating_start", "cooling_start"):
@@ -155,6 +163,19 @@ class CompareOptions:
             raise ValueError(f"--controllers names a controller twice: {self.controllers}")
         if isinstance(self.jobs, bool) or int(self.jobs) != self.jobs or self.jobs < 1:
             raise ValueError(f"--jobs must be a positive integer, got {self.jobs}")
+        if self.worker_threads < 1:
+            raise ValueError(f"--worker-threads must be >= 1, got {self.worker_threads}")
+
+    @property
+    def engine(self) -> Engine:
+        """Where the fits and runs go (stored results are reused as ``reuse_runs`` says)."""
+        return Engine(
+            jobs=int(self.jobs),
+            scheduler=self.scheduler,
+            resume=self.reuse_runs,
+            progress=self.progress,
+            worker_threads=self.worker_threads,
+        )
 
     @property
     def eval_seed(self) -> int:

@@ -289,7 +289,7 @@ def _header_section(inputs: ReportInputs) -> list[str]:
     wall, summaries = inputs.wall, inputs.summaries
     reused = (
         f" ({wall.runs_reused} of {len(summaries)} runs taken from the records of an identical "
-        "earlier run with `--reuse-runs`)"
+        "earlier run, `--resume`)"
         if wall.runs_reused
         else ""
     )
@@ -309,8 +309,8 @@ def _header_section(inputs: ReportInputs) -> list[str]:
         f"{wall.training_set_s:.0f} s{' from the cache' if inputs.training.cached else ''}, "
         f"models {wall.models_s:.0f} s{' from the cache' if models_cached else ''}"
         f", closed-loop runs {wall.runs_s:.0f} s{reused}, analysis and figures "
-        f"{wall.analysis_s:.0f} s) with {inputs.options.jobs} worker process(es) on "
-        f"{os.cpu_count()} cores. The wall time of each run is in the column *run s*.",
+        f"{wall.analysis_s:.0f} s) on {inputs.options.engine.describe()} "
+        f"({os.cpu_count()} cores here). The wall time of each run is in the column *run s*.",
         "",
     ]
 

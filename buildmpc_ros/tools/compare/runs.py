@@ -1,7 +1,8 @@
 """The work of ``buildmpc compare`` in worker processes: model fits and closed-loop runs.
 
-Tasks and results cross the process boundary as plain data (paths, numbers, arrays); workers
-are spawned (:func:`buildmpc_ros.tools.common.run_pool`).
+Tasks and results cross the process boundary as plain data (paths, numbers, arrays); they are
+units of work of :func:`buildmpc_ros.tools.cluster.run_units`, and the workers write the model
+files and run records into the cache themselves.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from typing import Any
 import numpy as np
 
 from buildmpc_ros.core.config import LoopConfig
-from buildmpc_ros.tools.common import run_pool, torch_threads
+from buildmpc_ros.tools.cluster import run_units
+from buildmpc_ros.tools.common import torch_threads
 from buildmpc_ros.tools.compare.cache import (
     RunOutput,
     has_record,
@@ -151,17 +153,26 @@ def train_models(
         path = model_path(options.cache, family, dataset_path, hyper)
         paths[family] = str(path)
         info = path.with_suffix(".json")
-        if path.is_file() and info.is_file():
+        if options.reuse_runs and path.is_file() and info.is_file():
             fits[family] = ModelFit.from_json(json.loads(info.read_text()), cached=True)
             log(f"model         {family}: {path} (cached)")
             continue
         tasks.append(TrainTask(family, hyper, dataset_path, str(path)))
     if tasks:
         names = ", ".join(t.family for t in tasks)
-        log(f"models        training {names}, {options.jobs} job(s)")
+        engine = options.engine
+        log(f"models        training {names} on {engine.describe()}")
         # The forest is the longest fit: first, so that the others share the other worker.
         tasks.sort(key=lambda t: ("rf", "picnn", "ficnn", "armax").index(t.family))
-        for fit in run_pool(train_task, tasks, options.jobs, "training", options.progress):
+        trained = run_units(
+            train_task,
+            tasks,
+            [Path(t.model_path).stem for t in tasks],
+            engine,
+            desc="training",
+            uses_torch=any(t.family in TORCH_FAMILIES for t in tasks),
+        )
+        for fit in trained.results:
             fits[fit.family] = fit
     return {f: fits[f] for f in options.families}, paths
 
@@ -227,8 +238,8 @@ def closed_loop_runs(
     log: Callable[[str], None],
     weather: WeatherChoice | None = None,
 ) -> tuple[list[RunOutput], int]:
-    """Every controller over every period: run in the pool, or read from the cache's records
-    with ``--reuse-runs``.
+    """Every controller over every period: run on the engine, or read from the cache's records
+    with ``--resume``.
 
     Returns the runs' outputs and how many of them were taken from records.
     """
@@ -254,7 +265,16 @@ def closed_loop_runs(
     todo = sorted((t for t in tasks if t not in reused), key=lambda t: cost_rank(t.controller))
     if reused:
         log(f"closed loop   {len(reused)} runs reused from {options.cache / 'runs'}")
-    log(f"closed loop   {len(todo)} runs of {options.days:g} days, {options.jobs} job(s)")
+    engine = options.engine
+    log(f"closed loop   {len(todo)} runs of {options.days:g} days on {engine.describe()}")
     outputs = [load_run(Path(t.record_path)) for t in reused]
-    outputs += run_pool(run_task, todo, options.jobs, "closed-loop runs", options.progress)
+    ran = run_units(
+        run_task,
+        todo,
+        [Path(t.record_path).name for t in todo],
+        engine,
+        desc="closed-loop runs",
+        uses_torch=any(t.controller in TORCH_FAMILIES for t in todo),
+    )
+    outputs += ran.results
     return outputs, len(reused)

@@ -94,26 +94,26 @@ def run(options: FaultOptions, log: Callable[[str], None] = print) -> int:
     scenario = checked_scenario(options, config)
     options.output.mkdir(parents=True, exist_ok=True)
     training = None
-    with tempfile.TemporaryDirectory(prefix="buildmpc-faults-") as folder:
-        model_path = None
-        if options.controller == "armax":
-            from buildmpc_ros.core.models.files import save_model
+    model_file = None
+    if options.controller == "armax":
+        from buildmpc_ros.core.models.files import save_model
 
-            model, training = train_armax(config, options, log)
-            model_path = str(Path(folder) / "armax.npz")
-            save_model(model, model_path)
-        base = {
-            "controller": options.controller,
-            "model_path": model_path,
-            "config": config.to_dict(),
-            "mpc": mpc,
-            "start_s": options.start_s,
-            "days": options.days,
-            "seed": options.seed,
-        }
-        tasks, plan = plan_runs(options, scenario, base)
-        log(f"runs         {len(tasks)} of {options.days:g} days ({options.jobs} process(es))")
-        results = run_all(tasks, options.jobs, options.progress)
+        model, training = train_armax(config, options, log)
+        with tempfile.TemporaryDirectory(prefix="buildmpc-faults-") as folder:
+            path = Path(folder) / "armax.npz"
+            save_model(model, path)
+            model_file = path.read_bytes()
+    base = {
+        "controller": options.controller,
+        "config": config.to_dict(),
+        "mpc": mpc,
+        "start_s": options.start_s,
+        "days": options.days,
+        "seed": options.seed,
+    }
+    tasks, plan = plan_runs(options, scenario, base)
+    log(f"runs         {len(tasks)} of {options.days:g} days on {options.engine.describe()}")
+    results = run_all(tasks, options.engine, model_file)
     reference_result, reference_wall_s = results["reference"]
     reference = ReferenceRun.of(reference_result, config, options.end_s, reference_wall_s)
     rows = []

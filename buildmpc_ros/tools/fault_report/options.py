@@ -13,6 +13,7 @@ from typing import Any
 from buildmpc_ros.core.config import LoopConfig, parse_time
 from buildmpc_ros.core.faults import Fault, FaultScenario
 from buildmpc_ros.core.units import DAY_S, HOUR_S
+from buildmpc_ros.tools.cluster import Engine, add_engine_arguments
 from buildmpc_ros.tools.weather_option import add_weather_argument, read_weather
 
 CONTROLLERS = ("armax", "hysteresis")
@@ -77,6 +78,18 @@ class FaultOptions:
     config: Path | None = None
     progress: bool = True
     weather: Path | None = None
+    scheduler: str | None = None
+    worker_threads: int = 1
+
+    @property
+    def engine(self) -> Engine:
+        """Where the runs go: ``jobs`` local workers or the cluster of ``scheduler``."""
+        return Engine(
+            jobs=self.jobs,
+            scheduler=self.scheduler,
+            progress=self.progress,
+            worker_threads=self.worker_threads,
+        )
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -89,6 +102,8 @@ class FaultOptions:
             raise ValueError(f"--training-days must be >= 1, got {self.training_days}")
         if self.jobs < 1:
             raise ValueError(f"--jobs must be >= 1, got {self.jobs}")
+        if self.worker_threads < 1:
+            raise ValueError(f"--worker-threads must be >= 1, got {self.worker_threads}")
         parse_time(self.start)
         self.weather_choice = read_weather(self.weather)
 
@@ -114,7 +129,10 @@ class FaultOptions:
             parts += ["--weather", str(self.weather)]
         if self.quick:
             parts.append("--quick")
-        parts += ["--jobs", str(self.jobs), "--output", str(self.output)]
+        parts += ["--jobs", str(self.jobs)]
+        if self.scheduler is not None:
+            parts += ["--scheduler", self.scheduler]
+        parts += ["--output", str(self.output)]
         return " ".join(shlex.quote(part) for part in parts)
 
 
@@ -162,7 +180,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         f"(default {DEFAULT_TRAINING_DAYS:g}; --quick {QUICK_TRAINING_DAYS:g})",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of sensor and meter noise")
-    parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument(
+        "--jobs", type=int, default=1, help="local worker processes (default 1: none)"
+    )
+    add_engine_arguments(parser, None)
     parser.add_argument(
         "--quality-gate",
         choices=GATE_CHOICES,
@@ -197,6 +218,8 @@ def options_from_args(args: argparse.Namespace) -> FaultOptions:
         config=args.config,
         progress=not args.no_progress,
         weather=args.weather,
+        scheduler=args.scheduler,
+        worker_threads=args.worker_threads,
     )
 
 

@@ -1,7 +1,9 @@
-"""The closed-loop runs of the fault study (in worker processes) and the ARMAX they use."""
+"""The closed-loop runs of the fault study (units of work of
+:func:`buildmpc_ros.tools.cluster.run_units`) and the ARMAX they use."""
 
 from __future__ import annotations
 
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -10,7 +12,7 @@ from typing import Any
 from buildmpc_ros.core.config import LoopConfig, format_time
 from buildmpc_ros.core.faults import FaultScenario
 from buildmpc_ros.core.units import DAY_S
-from buildmpc_ros.tools.common import run_pool
+from buildmpc_ros.tools.cluster import Engine, run_units
 from buildmpc_ros.tools.fault_report.options import FaultOptions
 
 #: The paper's ARMAX configuration: δ = 3, τ = 9, energy input, NNLS.
@@ -19,11 +21,11 @@ ARMAX_PARAMETERS = {"delta": 3, "tau": 9, "actuator": "energy", "fit_method": "n
 
 @dataclass(frozen=True)
 class RunTask:
-    """One closed-loop run (picklable: the model travels as a model file)."""
+    """One closed-loop run (plain data; the model goes to the workers once, as the bytes of
+    its model file)."""
 
     name: str
     controller: str
-    model_path: str | None
     config: dict[str, Any]
     mpc: dict[str, Any]
     start_s: float
@@ -32,8 +34,9 @@ class RunTask:
     scenario: dict[str, Any]
 
 
-def run_task(task: RunTask) -> tuple[str, Any, float]:
-    """Run one task; returns (name, SimulationResult, wall seconds)."""
+def run_task(task: RunTask, model_file: bytes | None = None) -> tuple[str, Any, float]:
+    """Run one task with the model of ``model_file`` (the bytes of a model file, None for
+    the hysteresis); returns (name, SimulationResult, wall seconds)."""
     from buildmpc_ros.core.baseline import BaselineController
     from buildmpc_ros.core.simulation import simulate
 
@@ -45,7 +48,14 @@ def run_task(task: RunTask) -> tuple[str, Any, float]:
         from buildmpc_ros.core.models.files import load_model
         from buildmpc_ros.core.mpc.policy import MpcPolicy, MpcSettings
 
-        model = load_model(task.model_path, room_names=config.room_names, step_s=config.step_s)
+        if model_file is None:
+            raise ValueError(f"controller {task.controller} needs a model file")
+        # The file's own checked reader (no pickle): the bytes go through a file of this worker.
+        with tempfile.TemporaryDirectory(prefix="buildmpc-fault-model-") as folder:
+            path = f"{folder}/model.npz"
+            with open(path, "wb") as handle:
+                handle.write(model_file)
+            model = load_model(path, room_names=config.room_names, step_s=config.step_s)
         controller = MpcPolicy(config, model, MpcSettings.from_dict(task.mpc))
     scenario = FaultScenario.from_dict(task.scenario)
     result = simulate(
@@ -60,10 +70,15 @@ def run_task(task: RunTask) -> tuple[str, Any, float]:
     return task.name, result, time.perf_counter() - started
 
 
-def run_all(tasks: Sequence[RunTask], jobs: int, progress: bool) -> dict[str, tuple[Any, float]]:
-    """Run the tasks (in ``jobs`` spawned processes); (result, wall seconds) by name."""
-    done = run_pool(run_task, list(tasks), jobs, desc="faults", progress=progress)
-    return {name: (result, wall) for name, result, wall in done}
+def run_all(
+    tasks: Sequence[RunTask], engine: Engine, model_file: bytes | None = None
+) -> dict[str, tuple[Any, float]]:
+    """Run the tasks on ``engine`` (``model_file`` sent to each worker once); (result, wall
+    seconds) by name."""
+    keys = [f"{index}-{task.name}".replace(":", "-") for index, task in enumerate(tasks)]
+    shared = {"model_file": model_file} if model_file is not None else {}
+    done = run_units(run_task, list(tasks), keys, engine, shared=shared, desc="faults")
+    return {name: (result, wall) for name, result, wall in done.results}
 
 
 @dataclass

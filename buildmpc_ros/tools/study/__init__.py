@@ -18,19 +18,24 @@ Protocol:
    driven by the inputs recorded in the validation data.
 4. Median and 16/84 % percentiles over the repetitions, per model and size.
 
-``--resume`` reuses the fits recorded in ``OUTPUT/fits.csv`` by an earlier run of the same
-study (same data, same model settings, same draws and seeds), so a study can be extended
-(more repetitions, more models) or its report rewritten without refitting; as every task is
-deterministic, the numbers are those of a fresh run.
+Every fit is stored as soon as it is done in ``CACHE_DIR/fits``, under a digest of what it
+depends on (the data's content, the model settings, the draw and the seed); ``--resume`` (the
+default) reuses them, so an interrupted study, or one extended with more repetitions or more
+models, computes only the missing fits; as every fit is deterministic, the numbers are those
+of a fresh run. ``--no-resume`` computes every fit again.
 
 ``--repetitions-cap MODEL=N`` runs an expensive model for the first N repetitions only (the
 same draws as the other models' first N), to fit a study into a time budget.
 
-Every (repetition, size, model) is one task with its own seeds; tasks run in worker
-processes (one BLAS and one torch thread each), so the numbers do not depend on ``--jobs``.
+Every (repetition, size, model) is one task with its own seeds; tasks run on
+``dask.distributed`` (:mod:`buildmpc_ros.tools.cluster`: ``--jobs`` local worker processes or
+the cluster of ``--scheduler``; one BLAS and one torch thread each), so the numbers do not
+depend on where they ran. The report gives each model's measured throughput (fits per minute
+per worker) and the wall time it projects for the paper's 100 repetitions on 2, 16 and 64
+workers.
 
 Modules: :mod:`.models` (the models), :mod:`.data` (data and weekly folds), :mod:`.tasks`
-(fits in worker processes), :mod:`.results` (typed fits, summaries and ``study.json``),
+(the fits as units of work), :mod:`.results` (typed fits, summaries and ``study.json``),
 :mod:`.claims` (the paper's claims), :mod:`.figures`, :mod:`.report` (``report.md``),
 :mod:`.options` (the parser) and :mod:`.command` (the run).
 """

@@ -20,18 +20,25 @@ from buildmpc_ros.tools.study.data import (
 )
 from buildmpc_ros.tools.study.figures import plot_study
 from buildmpc_ros.tools.study.models import StudyModel
-from buildmpc_ros.tools.study.options import StudyOptions, study_models, unique_models
+from buildmpc_ros.tools.study.options import (
+    PAPER_REPETITIONS,
+    StudyOptions,
+    study_models,
+    unique_models,
+)
 from buildmpc_ros.tools.study.report import repetition_text, report_markdown, summary_table
 from buildmpc_ros.tools.study.results import (
     FitRecord,
     SizeSummary,
     StudyResult,
     StudyTiming,
-    previous_fits,
+    Throughput,
+    earlier_wall_s,
     summarise,
+    throughput,
     write_csv,
 )
-from buildmpc_ros.tools.study.tasks import Task, run_tasks, task_seed
+from buildmpc_ros.tools.study.tasks import Task, fit_store, run_tasks, task_seed
 from buildmpc_ros.tools.train import HOUR_STEPS
 
 
@@ -61,28 +68,27 @@ def handle(args: argparse.Namespace) -> int:
             f"models: {[m.name for m in models]}"
         )
     tasks = study_tasks(options, models, weeks)
-    description = DataDescription.of(data, week)
-    info = {**study_data.source.to_json(), **description.to_json()}
-    previous, previous_wall_s = (
-        previous_fits(options.output, info, models) if options.resume else ({}, 0.0)
-    )
-    todo = [t for t in tasks if t.key not in previous]
-    computed = {r.key: r for r in run_tasks(todo, data, week, options.jobs, options.progress)}
-    fits = [previous.get(t.key) or computed[t.key] for t in tasks]
+    engine = options.engine
+    run = run_tasks(tasks, data, week, engine, fit_store(options.cache_dir))
+    fits: list[FitRecord] = run.results
     summary = summarise(fits, models, options.sizes)
+    speeds = throughput(fits, run.walls_s, models, options.sizes, PAPER_REPETITIONS)
     wall_s = time.perf_counter() - began
-    options.output.mkdir(parents=True, exist_ok=True)
+    ran = run.computed_count
     timing = StudyTiming(
         wall_s=wall_s,
         fits=len(tasks),
-        fits_run=len(todo),
-        wall_total_s=wall_s + (previous_wall_s if len(todo) < len(tasks) else 0.0),
+        fits_run=ran,
+        wall_total_s=wall_s + (earlier_wall_s(options.output) if ran < len(tasks) else 0.0),
     )
-    files = write_outputs(options, study_data, week, families, variants, fits, summary, timing)
+    options.output.mkdir(parents=True, exist_ok=True)
+    files = write_outputs(
+        options, study_data, week, families, variants, fits, summary, timing, speeds
+    )
     print(summary_table(summary, models, options.sizes))
     print(
-        f"wall time  {wall_s:.0f} s for {len(todo)} fits on {options.jobs} process(es)"
-        + (f" ({len(tasks) - len(todo)} reused)" if len(todo) < len(tasks) else "")
+        f"wall time  {wall_s:.0f} s for {ran} fits on {engine.describe()}"
+        + (f" ({len(tasks) - ran} reused)" if ran < len(tasks) else "")
     )
     for path in files:
         print(f"wrote      {path}")
@@ -132,6 +138,7 @@ def write_outputs(
     fits: Sequence[FitRecord],
     summary: Sequence[SizeSummary],
     timing: StudyTiming,
+    speeds: Sequence[Throughput] = (),
 ) -> list[Path]:
     """Figures, the per-fit and summary CSVs, the JSON and report.md into ``options.output``."""
     out = options.output
@@ -162,12 +169,22 @@ def write_outputs(
         timing=timing,
         jobs=options.jobs,
         summary=summary,
+        engine=options.engine.describe(),
+        throughput=speeds,
     )
     files.append(write_json(out / "study.json", result, indent=2))
     report = out / "report.md"
     report.write_text(
         report_markdown(
-            options, study_data.source, description, families, variants, fits, summary, timing
+            options,
+            study_data.source,
+            description,
+            families,
+            variants,
+            fits,
+            summary,
+            timing,
+            speeds,
         )
     )
     files.append(report)

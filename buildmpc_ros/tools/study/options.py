@@ -7,6 +7,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from buildmpc_ros.tools.cluster import Engine, add_engine_arguments
 from buildmpc_ros.tools.study.models import (
     DEFAULT_FAMILIES,
     DEFAULT_SIZES,
@@ -78,7 +79,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="also the ARMAX input / positivity variants (the paper's second figure)",
     )
-    parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument(
+        "--jobs", type=int, default=2, help="local worker processes (default 2; 1: no workers)"
+    )
     parser.add_argument(
         "--output",
         type=Path,
@@ -101,10 +104,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         type=Path,
         help="Markdown file whose text report.md includes as its section Notes",
     )
-    parser.add_argument(
-        "--resume",
-        action="store_true",
-        help="reuse the fits of an earlier run of the same study in OUTPUT (fits.csv)",
+    add_engine_arguments(
+        parser, "reuse the fits stored in CACHE_DIR/fits by earlier runs (also interrupted ones)"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     from buildmpc_ros.tools.study.command import handle
@@ -169,9 +170,11 @@ class StudyOptions:
     cache_dir: Path
     quick: bool
     progress: bool
-    resume: bool = False
+    resume: bool = True
     notes: Path | None = None
     weather: Path | None = None
+    scheduler: str | None = None
+    worker_threads: int = 1
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> StudyOptions:
@@ -194,6 +197,8 @@ class StudyOptions:
             resume=bool(args.resume),
             notes=args.notes,
             weather=args.weather,
+            scheduler=args.scheduler,
+            worker_threads=args.worker_threads,
         )
         if options.notes is not None and not options.notes.is_file():
             raise ValueError(f"--notes file not found: {options.notes}")
@@ -207,7 +212,20 @@ class StudyOptions:
             raise ValueError("--days applies to the simulated data, not to --data")
         if args.data is not None and args.weather is not None:
             raise ValueError("--weather applies to the simulated data, not to --data")
+        if options.worker_threads < 1:
+            raise ValueError(f"--worker-threads must be >= 1, got {options.worker_threads}")
         return options
+
+    @property
+    def engine(self) -> Engine:
+        """Where the fits run and whether stored ones are reused."""
+        return Engine(
+            jobs=self.jobs,
+            scheduler=self.scheduler,
+            resume=self.resume,
+            progress=self.progress,
+            worker_threads=self.worker_threads,
+        )
 
     def command(self) -> str:
         """The command line that reproduces this run, every option spelled out."""
@@ -234,7 +252,12 @@ class StudyOptions:
         ]
         if self.armax_variants:
             parts.append("--armax-variants")
-        parts += ["--jobs", str(self.jobs), "--output", str(self.output)]
+        parts += ["--jobs", str(self.jobs)]
+        if self.scheduler is not None:
+            parts += ["--scheduler", self.scheduler]
+        if self.worker_threads != 1:
+            parts += ["--worker-threads", str(self.worker_threads)]
+        parts += ["--output", str(self.output)]
         if self.notes is not None:
             parts += ["--notes", str(self.notes)]
         if self.quick:

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from buildmpc_ros.core.units import HOUR_S, MINUTE_S
+from buildmpc_ros.tools.common import markdown_table
 from buildmpc_ros.tools.study.claims import paper_comparison
 from buildmpc_ros.tools.study.data import MIN_WEEK_FRACTION, DataDescription, DataSource
 from buildmpc_ros.tools.study.models import StudyModel
@@ -19,6 +20,7 @@ from buildmpc_ros.tools.study.results import (
     FitRecord,
     SizeSummary,
     StudyTiming,
+    Throughput,
     find_summary,
 )
 from buildmpc_ros.tools.train import HOUR_STEPS
@@ -54,6 +56,7 @@ def report_markdown(
     fits: Sequence[FitRecord],
     summary: Sequence[SizeSummary],
     timing: StudyTiming,
+    speeds: Sequence[Throughput] = (),
 ) -> str:
     """The whole report; ``families`` and ``variants`` are the models of the two figures."""
     models = unique_models(families, variants)
@@ -78,6 +81,7 @@ def report_markdown(
     lines += paper_comparison(summary, options.sizes) or [
         "- No claim of the paper is testable with the models run."
     ]
+    lines += _throughput_section(speeds, options.sizes)
     if options.notes is not None:
         lines += ["", "## Notes", "", options.notes.read_text(encoding="utf-8").strip()]
     lines += [
@@ -248,13 +252,47 @@ def _timing_text(options: StudyOptions, source: DataSource, timing: StudyTiming)
     if timing.fits_run == timing.fits:
         return (
             f"Wall time: {timing.wall_s / MINUTE_S:.1f} min for {timing.fits} fits on "
-            f"{options.jobs} worker process(es), including {loading} the data."
+            f"{options.engine.describe()}, including {loading} the data."
         )
     return (
         f"Wall time: {timing.wall_total_s / MINUTE_S:.1f} min in total for {timing.fits} fits "
-        f"on {options.jobs} worker process(es); the last invocation (`--resume`) ran "
+        f"on {options.engine.describe()}; the last invocation (`--resume`) ran "
         f"{timing.fits_run} of them in {timing.wall_s / MINUTE_S:.1f} min and reused the rest."
     )
+
+
+def _throughput_section(speeds: Sequence[Throughput], sizes: Sequence[int]) -> list[str]:
+    """The measured fits per minute per worker and the projected wall time of the paper's
+    repetitions."""
+    if not speeds:
+        return []
+    workers = sorted(speeds[0].projected_wall_s)
+    headers = ["Model", "Fits measured", "Mean fit wall (s)", "Fits / min / worker"]
+    headers += [f"{speeds[0].repetitions} rep. on {n} workers (min)" for n in workers]
+    rows = [
+        [
+            "all models" if s.model == "all" else f"`{s.model}`",
+            s.fits,
+            s.mean_fit_wall_s,
+            s.fits_per_min_per_worker,
+            *(s.projected_wall_s[n] / MINUTE_S for n in workers),
+        ]
+        for s in speeds
+    ]
+    sizes_text = ",".join(str(s) for s in sizes)
+    return [
+        "",
+        "## Throughput",
+        "",
+        "Wall time of each fit (fit and validation) where it ran, over this run's fits (also "
+        "those reused, timed when they were computed). The projection is for the sizes of this "
+        f"run ({sizes_text} weeks): repetitions x the sum over sizes of the mean fit wall, over "
+        "the workers, and never less than the longest fit (a model alone on the workers; *all "
+        "models*: the whole study). It assumes workers as fast as these; workers that share "
+        "cores with other work are slower.",
+        "",
+        markdown_table(headers, rows),
+    ]
 
 
 def repetition_text(options: StudyOptions, models: Sequence[StudyModel]) -> str:

@@ -1,5 +1,5 @@
 """Typed results of the study: one fit, the summary of a model and size, the whole study; their
-CSV and JSON forms, and the fits of an earlier run that ``--resume`` reuses."""
+CSV and JSON forms, and the measured throughput of the fits."""
 
 from __future__ import annotations
 
@@ -214,6 +214,8 @@ class StudyResult:
     timing: StudyTiming
     jobs: int
     summary: Sequence[SizeSummary]
+    engine: str = ""
+    throughput: Sequence[Throughput] = ()
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -229,7 +231,9 @@ class StudyResult:
             "fits": self.timing.fits,
             "fits_run": self.timing.fits_run,
             "jobs": self.jobs,
+            "engine": self.engine,
             "summary": [entry.to_json() for entry in self.summary],
+            "throughput": [entry.to_json() for entry in self.throughput],
         }
 
 
@@ -246,50 +250,117 @@ def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
     return path
 
 
-#: Fields of ``study.json``'s ``data`` that must match for ``--resume`` to reuse fits.
-DATA_IDENTITY = (
-    "kind",
-    "start",
-    "days",
-    "seed",
-    "weather",
-    "weather_sha256",
-    "file",
-    "rows",
-    "first_row",
-)
-
-
-def previous_fits(
-    output: Path, data_info: dict[str, Any], models: Sequence[StudyModel]
-) -> tuple[dict[FitKey, FitRecord], float]:
-    """Fits of an earlier run in ``output`` that this run can reuse, and that run's total
-    wall time; ``ValueError`` when ``output`` holds a study of other data."""
-    meta, fits = output / "study.json", output / "fits.csv"
-    if not (meta.is_file() and fits.is_file()):
-        return {}, 0.0
+def earlier_wall_s(output: Path) -> float:
+    """The total wall time of the study last written to ``output`` (0 if none), s."""
     try:
-        earlier = json.loads(meta.read_text())
-        before = earlier["data"]
-        settings = earlier["models"]
-    except (json.JSONDecodeError, KeyError, TypeError) as error:
-        raise ValueError(f"--resume: cannot read {meta}: {error}") from None
-    differs = [k for k in DATA_IDENTITY if before.get(k) != data_info.get(k)]
-    if differs:
-        raise ValueError(
-            f"--resume: {output} holds a study of other data (differs in {differs}); "
-            "choose another --output"
+        earlier = json.loads((output / "study.json").read_text())
+        return float(earlier.get("wall_time_total_s", earlier.get("wall_time_s", 0.0)))
+    except (OSError, json.JSONDecodeError, AttributeError, TypeError, ValueError):
+        return 0.0
+
+
+#: Workers of the projected wall times.
+PROJECTED_WORKERS = (2, 16, 64)
+
+
+@dataclass
+class Throughput:
+    """Measured speed of one model's fits and the wall time it projects for a study.
+
+    Attributes
+    ----------
+    model : str
+    fits : int
+        Fits whose wall time was measured (on a worker, fit and validation).
+    mean_fit_wall_s : float
+        Their mean wall time, s.
+    fits_per_min_per_worker : float
+        60 / ``mean_fit_wall_s``: fits one worker does per minute.
+    repetitions : int
+        Repetitions of the projection (the paper's 100).
+    work_s : float
+        Fit-seconds of ``repetitions`` repetitions at this run's sizes: ``repetitions`` times
+        the sum over sizes of the mean fit wall, s.
+    longest_fit_s : float
+        The longest fit measured, s.
+    projected_wall_s : dict of int to float
+        Wall time of ``repetitions`` repetitions on that many workers, s: ``work_s`` over the
+        workers, but never less than the longest fit.
+    """
+
+    model: str
+    fits: int
+    mean_fit_wall_s: float
+    fits_per_min_per_worker: float
+    repetitions: int
+    work_s: float
+    longest_fit_s: float
+    projected_wall_s: dict[int, float]
+
+    def to_json(self) -> dict[str, Any]:
+        return jsonable(dict(vars(self)))
+
+
+def throughput(
+    fits: Sequence[FitRecord],
+    walls_s: Sequence[float],
+    models: Sequence[StudyModel],
+    sizes: Sequence[int],
+    repetitions: int,
+    workers: Sequence[int] = PROJECTED_WORKERS,
+) -> list[Throughput]:
+    """Per model, the throughput of its fits (``walls_s``: each fit's wall time, s) and the
+    projected wall time of ``repetitions`` repetitions at ``sizes``; a model run alone on the
+    workers (the study's total is at most the sum over models, as they share the workers)."""
+    rows = []
+    for model in models:
+        walls = {
+            size: [
+                w
+                for f, w in zip(fits, walls_s, strict=True)
+                if f.model == model.name and f.size_weeks == size and w > 0
+            ]
+            for size in sizes
+        }
+        measured = [w for values in walls.values() for w in values]
+        if not measured:
+            continue
+        mean_s = float(np.mean(measured))
+        # A size without a measurement (none can be, with the tasks of a study): the mean.
+        per_repetition_s = sum(float(np.mean(v)) if v else mean_s for v in walls.values())
+        longest_s = max(measured)
+        rows.append(
+            Throughput(
+                model=model.name,
+                fits=len(measured),
+                mean_fit_wall_s=mean_s,
+                fits_per_min_per_worker=60.0 / mean_s,
+                repetitions=repetitions,
+                work_s=repetitions * per_repetition_s,
+                longest_fit_s=longest_s,
+                projected_wall_s={
+                    n: max(repetitions * per_repetition_s / n, longest_s) for n in workers
+                },
+            )
         )
-    same = {
-        m.name
-        for m in models
-        if settings.get(m.name, {}).get("family") == m.family
-        and settings.get(m.name, {}).get("hyperparameters") == m.plain_hyperparameters()
-    }
-    records = {}
-    with fits.open(newline="", encoding="utf-8") as handle:
-        for raw in csv.DictReader(handle):
-            if raw.get("model") in same:
-                record = FitRecord.from_csv_row(raw)
-                records[record.key] = record
-    return records, float(earlier.get("wall_time_total_s", earlier.get("wall_time_s", 0.0)))
+    if len(rows) > 1:
+        rows.append(_all_models(rows, workers))
+    return rows
+
+
+def _all_models(rows: Sequence[Throughput], workers: Sequence[int]) -> Throughput:
+    """The whole study: the models' fit-seconds together over the workers (model "all")."""
+    fits = sum(r.fits for r in rows)
+    mean_s = sum(r.fits * r.mean_fit_wall_s for r in rows) / fits
+    work_s = sum(r.work_s for r in rows)
+    longest_s = max(r.longest_fit_s for r in rows)
+    return Throughput(
+        model="all",
+        fits=fits,
+        mean_fit_wall_s=mean_s,
+        fits_per_min_per_worker=60.0 / mean_s,
+        repetitions=rows[0].repetitions,
+        work_s=work_s,
+        longest_fit_s=longest_s,
+        projected_wall_s={n: max(work_s / n, longest_s) for n in workers},
+    )

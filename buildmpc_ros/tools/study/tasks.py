@@ -1,18 +1,23 @@
-"""The study's tasks: one (model, size, repetition) fit each, with its own seeds, run in worker
-processes that hold the data set once."""
+"""The study's tasks: one (model, size, repetition) fit each, with its own seeds; the units of
+work of :mod:`buildmpc_ros.tools.cluster`, which sends the data set to each worker once and
+stores each fit under the task's key."""
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import warnings
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from buildmpc_ros.core.types import Dataset
-from buildmpc_ros.tools.common import limit_worker_threads, run_pool, torch_threads
+from buildmpc_ros.tools.cluster import Engine, UnitRun, UnitStore, run_units
+from buildmpc_ros.tools.common import data_digest, digest
 from buildmpc_ros.tools.study.models import NETWORK_FAMILIES, StudyModel
 from buildmpc_ros.tools.study.results import FitKey, FitRecord
 from buildmpc_ros.tools.train import HOUR_STEPS
@@ -40,25 +45,30 @@ class Task:
         seed = str(self.seed) if self.model.seeded else ""
         return (self.model.name, self.size, self.repetition, " ".join(map(str, self.weeks)), seed)
 
+    def unit_key(self, data_key: str) -> str:
+        """The key of this fit's stored result: a digest of everything it depends on (the
+        model's family and hyperparameters, the draw, the seed, the data's digest)."""
+        return digest(
+            {
+                "family": self.model.family,
+                "hyperparameters": self.model.plain_hyperparameters(),
+                "name": self.model.name,
+                "size_weeks": self.size,
+                "repetition": self.repetition,
+                "weeks": list(self.weeks),
+                "seed": self.seed if self.model.seeded else None,
+                "prediction_steps": HOUR_STEPS,
+                "data": data_key,
+            },
+            length=20,
+        )
 
-#: The data of this worker process, set once by :func:`_init_worker`.
-_WORKER: dict[str, Any] = {}
 
-
-def _init_worker(data: Dataset, week: np.ndarray, uses_torch: bool) -> None:
-    """Worker set-up: the data once per process, one thread for BLAS and torch."""
-    limit_worker_threads(uses_torch)
-    _WORKER["data"] = data
-    _WORKER["week"] = week
-
-
-def run_task(task: Task) -> FitRecord:
-    """Fit and validate one model on one draw (uses the worker's data)."""
+def run_task(task: Task, data: Dataset, week: np.ndarray) -> FitRecord:
+    """Fit and validate one model on one draw of the (K,) ``week`` index of ``data``."""
     from buildmpc_ros.core.models.evaluation import make_model
     from buildmpc_ros.tools.train import mean_square, open_loop_errors
 
-    data: Dataset = _WORKER["data"]
-    week: np.ndarray = _WORKER["week"]
     is_training = np.isin(week, task.weeks)
     is_validation = (week >= 0) & ~is_training
     parameters = dict(task.model.hyperparameters)
@@ -98,33 +108,56 @@ def run_task(task: Task) -> FitRecord:
     return record
 
 
-def run_tasks(
-    tasks: Sequence[Task], data: Dataset, week: np.ndarray, jobs: int, progress: bool
-) -> list[FitRecord]:
-    """Run ``tasks`` on ``jobs`` processes (``jobs == 1``: in this process); results in the
-    order of ``tasks``."""
-    from threadpoolctl import threadpool_limits
+def record_json(record: FitRecord) -> dict[str, Any]:
+    """A fit as stored in the unit store (NaN kept: Python's JSON writes and reads it)."""
+    return dataclasses.asdict(record)
 
-    if not tasks:
-        return []
+
+def record_from_json(stored: dict[str, Any]) -> FitRecord:
+    """The fit :func:`record_json` stored (a JSON null, if any, as NaN)."""
+    per_room = {
+        room: math.nan if value is None else float(value)
+        for room, value in stored["mse_c2_per_room"].items()
+    }
+    return FitRecord(**{**stored, "mse_c2_per_room": per_room})
+
+
+def fit_store(cache_dir: Path) -> UnitStore:
+    """The stored fits of the study: ``CACHE/fits/KEY.json``."""
+    return UnitStore(cache_dir / "fits", record_json, record_from_json)
+
+
+def run_tasks(
+    tasks: Sequence[Task],
+    data: Dataset,
+    week: np.ndarray,
+    engine: Engine,
+    store: UnitStore | None = None,
+    on_result: Callable[[int], None] | None = None,
+) -> UnitRun:
+    """Run the ``tasks`` not in ``store`` on ``engine``; the run's results in the order of
+    ``tasks``."""
     uses_torch = any(t.model.family in NETWORK_FAMILIES for t in tasks)
+    data_key = data_digest(data)
     # The costliest first, so that no worker is left with a long fit at the end.
     order = sorted(range(len(tasks)), key=lambda i: -tasks[i].model.cost * tasks[i].size)
-    # With jobs == 1 the worker set-up runs here: the contexts restore this process's threads.
-    try:
-        with threadpool_limits(limits=1), torch_threads(1, needed=uses_torch):
-            done = run_pool(
-                run_task,
-                [tasks[i] for i in order],
-                jobs,
-                desc="fits",
-                progress=progress,
-                initializer=_init_worker,
-                initargs=(data, week, uses_torch),
-            )
-    finally:
-        _WORKER.clear()
-    records: list[FitRecord | None] = [None] * len(tasks)
-    for i, record in zip(order, done, strict=True):
-        records[i] = record
-    return [r for r in records if r is not None]
+    ordered = [tasks[i] for i in order]
+    run = run_units(
+        run_task,
+        ordered,
+        [t.unit_key(data_key) for t in ordered],
+        engine,
+        shared={"data": data, "week": week},
+        store=store,
+        desc="fits",
+        uses_torch=uses_torch,
+        on_result=on_result,
+    )
+    back = [0] * len(tasks)
+    for position, i in enumerate(order):
+        back[i] = position
+    return UnitRun(
+        results=[run.results[p] for p in back],
+        walls_s=[run.walls_s[p] for p in back],
+        computed=[run.computed[p] for p in back],
+    )
