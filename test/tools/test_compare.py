@@ -109,7 +109,8 @@ def test_quick_runs_are_physical(quick_run):
 def test_jobs_do_not_change_the_results(quick_run):
     folder, two_jobs = quick_run
     subset = ["hysteresis", "armax"]
-    one_job = _quick(folder, "one_job", 1, subset)
+    # --no-resume: fitted and run again here, not read from the first run's records.
+    one_job = _quick(folder, "one_job", 1, subset, extra=["--no-resume"])
     first = json.loads((two_jobs / "results.json").read_text())
     second = json.loads((one_job / "results.json").read_text())
     assert second["training_set"]["cached"] is True

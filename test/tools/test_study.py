@@ -29,7 +29,8 @@ def runs(tmp_path_factory):
     cache = root / "cache"
     common = ["study", "--quick", "--cache-dir", str(cache), "--no-progress"]
     assert main([*common, "--jobs", "1", "--output", str(root / "one")]) == 0
-    two = ["--jobs", "2", "--armax-variants", "--repetitions-cap", "armax_lasso=1"]
+    # --no-resume: the fits of the first run (same cache) must be computed again here.
+    two = ["--jobs", "2", "--no-resume", "--armax-variants", "--repetitions-cap", "armax_lasso=1"]
     assert main([*common, *two, "--output", str(root / "two")]) == 0
     return root
 
