@@ -17,6 +17,7 @@ from buildmpc_ros.tools.study.results import (
     StudyTiming,
     band_text,
     summarise,
+    throughput,
     write_csv,
 )
 
@@ -102,7 +103,7 @@ def test_study_json_has_the_keys_of_study_json():
     assert list(payload) == [
         "command", "data", "repetitions", "repetitions_per_model", "sizes_weeks",
         "prediction_steps", "models", "wall_time_s", "wall_time_total_s", "fits", "fits_run",
-        "jobs", "summary",
+        "jobs", "engine", "summary", "throughput",
     ]  # fmt: skip
     assert payload["models"]["armax"] == {
         "label": models[0].label,
@@ -110,6 +111,25 @@ def test_study_json_has_the_keys_of_study_json():
         "hyperparameters": {"delta": 3, "tau": 9, "actuator": "energy", "fit_method": "nnls"},
     }
     assert payload["summary"] == [entry.to_json()]
+
+
+def test_throughput_and_projection_follow_the_measured_walls():
+    models = list(paper_models(quick=True).values())[:2]  # armax, rf
+    fits = [_fit(size=s) for s in (1, 1, 2)] + [_fit("rf", size=s) for s in (1, 2)]
+    walls_s = [1.0, 3.0, 4.0, 30.0, 90.0]
+    armax, rf, both = throughput(fits, walls_s, models, [1, 2], repetitions=100)
+    assert armax.fits == 3 and armax.mean_fit_wall_s == pytest.approx(8.0 / 3)
+    assert armax.fits_per_min_per_worker == pytest.approx(60 / (8.0 / 3))
+    # 100 repetitions x (mean 2 s at size 1 + 4 s at size 2) = 600 fit-seconds
+    assert armax.work_s == pytest.approx(600.0)
+    assert armax.projected_wall_s[2] == pytest.approx(300.0)
+    assert armax.projected_wall_s[64] == pytest.approx(600.0 / 64)
+    assert rf.work_s == pytest.approx(12000.0)
+    # never less than the longest fit
+    assert rf.projected_wall_s[64] == pytest.approx(max(12000.0 / 64, 90.0))
+    assert both.model == "all" and both.fits == 5
+    assert both.projected_wall_s[16] == pytest.approx(12600.0 / 16)
+    assert list(both.to_json()["projected_wall_s"]) == ["2", "16", "64"]
 
 
 def test_band_text_quotes_the_percentiles():

@@ -155,7 +155,7 @@ def report_markdown(
         "test/nodes/test_bad_input.py and test/nodes/test_hostile_input.py.",
         "- One fault per run; combinations can be given with --scenario (still one run per fault).",
         "",
-        f"Wall time: {wall_s:.0f} s on {options.jobs} process(es).",
+        f"Wall time: {wall_s:.0f} s on {options.engine.describe()}.",
         "",
     ]
     return "\n".join(lines)
