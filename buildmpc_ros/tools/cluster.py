@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import os
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -170,23 +171,34 @@ class UnitStore:
     def path(self, key: str) -> Path:
         return self.folder / f"{key}.json"
 
-    def load(self, key: str) -> tuple[Any, float] | None:
-        """(result, wall seconds of its unit) stored under ``key``, None if there is none."""
+    def load(self, key: str) -> tuple[Any, float, float] | None:
+        """(result, wall seconds, CPU seconds of its unit) stored under ``key``, None if there
+        is none (CPU NaN if it was not recorded)."""
         path = self.path(key)
         if not path.is_file():
             return None
         try:
             stored = json.loads(path.read_text(encoding="utf-8"))
-            return self.decode(stored["result"]), float(stored["wall_s"])
+            cpu_s = stored.get("cpu_s")
+            return (
+                self.decode(stored["result"]),
+                float(stored["wall_s"]),
+                math.nan if cpu_s is None else float(cpu_s),
+            )
         except (json.JSONDecodeError, KeyError, TypeError, ValueError):
             return None  # unreadable (another version of the unit): computed again
 
-    def save(self, key: str, result: Any, wall_s: float) -> None:
+    def save(self, key: str, result: Any, wall_s: float, cpu_s: float = math.nan) -> None:
         self.folder.mkdir(parents=True, exist_ok=True)
         path = self.path(key)
         partial = path.with_name(f".{path.name}.{os.getpid()}")
         # NaN stays NaN (Python's JSON reads it back), so a stored result is the computed one.
-        payload = {"key": key, "wall_s": float(wall_s), "result": self.encode(result)}
+        payload = {
+            "key": key,
+            "wall_s": float(wall_s),
+            "cpu_s": float(cpu_s),
+            "result": self.encode(result),
+        }
         partial.write_text(json.dumps(payload), encoding="utf-8")
         partial.replace(path)
 
@@ -201,6 +213,9 @@ class UnitRun:
         The result of each unit, in the order of the units.
     walls_s : list of float
         Wall time of each unit where it ran (also for a stored one: when it was computed), s.
+    cpu_s : list of float
+        CPU time of the thread that ran each unit, s (with one torch and BLAS thread, the
+        time on a core of its own; NaN where not recorded).
     computed : list of bool
         Whether each unit was computed by this run (False: taken from the store).
     """
@@ -208,17 +223,19 @@ class UnitRun:
     results: list[Any]
     walls_s: list[float]
     computed: list[bool] = field(default_factory=list)
+    cpu_s: list[float] = field(default_factory=list)
 
     @property
     def computed_count(self) -> int:
         return sum(self.computed)
 
 
-def timed_unit(function: Callable[..., Any], unit: Any, **shared: Any) -> tuple[Any, float]:
-    """``function(unit, **shared)`` and its wall time in seconds (runs on a worker)."""
-    started = time.perf_counter()
+def timed_unit(function: Callable[..., Any], unit: Any, **shared: Any) -> tuple[Any, float, float]:
+    """``function(unit, **shared)``, its wall time and its thread's CPU time in seconds (runs
+    on a worker; on a machine with other work the CPU time is the fairer measure)."""
+    started_s, started_cpu_s = time.perf_counter(), time.thread_time()
     result = function(unit, **shared)
-    return result, time.perf_counter() - started
+    return result, time.perf_counter() - started_s, time.thread_time() - started_cpu_s
 
 
 def run_units(
@@ -248,6 +265,7 @@ def run_units(
     shared = dict(shared or {})
     results: list[Any] = [None] * len(units)
     walls_s = [0.0] * len(units)
+    cpu_s = [math.nan] * len(units)
     computed = [False] * len(units)
     todo = []
     for index, key in enumerate(keys):
@@ -255,15 +273,16 @@ def run_units(
         if stored is None:
             todo.append(index)
         else:
-            results[index], walls_s[index] = stored
-    run = UnitRun(results, walls_s, computed)
+            results[index], walls_s[index], cpu_s[index] = stored
+    run = UnitRun(results, walls_s, computed, cpu_s)
     if not todo:
         return run
 
-    def accept(index: int, result: Any, wall_s: float, done: int) -> None:
+    def accept(index: int, result: Any, wall_s: float, unit_cpu_s: float, done: int) -> None:
         results[index], walls_s[index], computed[index] = result, wall_s, True
+        cpu_s[index] = unit_cpu_s
         if store is not None:
-            store.save(keys[index], result, wall_s)
+            store.save(keys[index], result, wall_s, unit_cpu_s)
         progress.update()
         if on_result is not None:
             on_result(done)
@@ -293,7 +312,7 @@ def _run_on_cluster(
     todo: Sequence[int],
     shared: dict[str, Any],
     desc: str,
-    accept: Callable[[int, Any, float, int], None],
+    accept: Callable[[int, Any, float, float, int], None],
 ) -> None:
     from distributed import as_completed
 
@@ -315,8 +334,8 @@ def _run_on_cluster(
         index_of[future.key] = index
     try:
         for done, future in enumerate(as_completed(futures), start=1):
-            result, wall_s = future.result()
-            accept(index_of[future.key], result, wall_s, done)
+            result, wall_s, unit_cpu_s = future.result()
+            accept(index_of[future.key], result, wall_s, unit_cpu_s, done)
     except BaseException:
         client.cancel(futures)
         raise

@@ -80,7 +80,7 @@ def test_two_local_workers_give_exactly_the_serial_result(study, cluster):
     two = run_tasks(tasks, data, week, engine)
     assert two.computed_count == len(tasks)
     assert _rows(two.results) == _rows(serial.results)
-    assert all(w > 0 for w in two.walls_s)
+    assert all(w > 0 for w in two.walls_s) and all(0 < c < 60 for c in two.cpu_s)
 
 
 class InterruptedRunError(Exception):
@@ -130,9 +130,9 @@ def test_a_unit_stored_with_other_data_is_not_reused(study, tmp_path):
 
 def test_unreadable_stored_unit_is_computed_again(tmp_path):
     store = UnitStore(tmp_path)
-    store.save("k", {"x": float("nan")}, 1.5)
-    result, wall_s = store.load("k")
-    assert np.isnan(result["x"]) and wall_s == 1.5
+    store.save("k", {"x": float("nan")}, 1.5, 1.25)
+    result, wall_s, cpu_s = store.load("k")
+    assert np.isnan(result["x"]) and (wall_s, cpu_s) == (1.5, 1.25)
     store.path("k").write_text("{not json")
     assert store.load("k") is None
 

@@ -130,6 +130,13 @@ def test_throughput_and_projection_follow_the_measured_walls():
     assert both.model == "all" and both.fits == 5
     assert both.projected_wall_s[16] == pytest.approx(12600.0 / 16)
     assert list(both.to_json()["projected_wall_s"]) == ["2", "16", "64"]
+    assert armax.basis == "wall" and math.isnan(armax.mean_fit_cpu_s)
+    # With every fit's CPU time, the projection uses it (a core of its own per worker).
+    cpu_s = [w / 2 for w in walls_s]
+    armax, *_ = throughput(fits, walls_s, models, [1, 2], repetitions=100, cpu_s=cpu_s)
+    assert armax.basis == "cpu" and armax.mean_fit_cpu_s == pytest.approx(4.0 / 3)
+    assert armax.mean_fit_wall_s == pytest.approx(8.0 / 3)
+    assert armax.projected_wall_s[2] == pytest.approx(150.0)
 
 
 def test_band_text_quotes_the_percentiles():

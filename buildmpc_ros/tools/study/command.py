@@ -72,7 +72,9 @@ def handle(args: argparse.Namespace) -> int:
     run = run_tasks(tasks, data, week, engine, fit_store(options.cache_dir))
     fits: list[FitRecord] = run.results
     summary = summarise(fits, models, options.sizes)
-    speeds = throughput(fits, run.walls_s, models, options.sizes, PAPER_REPETITIONS)
+    speeds = throughput(
+        fits, run.walls_s, models, options.sizes, PAPER_REPETITIONS, cpu_s=run.cpu_s
+    )
     wall_s = time.perf_counter() - began
     ran = run.computed_count
     timing = StudyTiming(

@@ -267,29 +267,32 @@ def _throughput_section(speeds: Sequence[Throughput], sizes: Sequence[int]) -> l
     if not speeds:
         return []
     workers = sorted(speeds[0].projected_wall_s)
-    headers = ["Model", "Fits measured", "Mean fit wall (s)", "Fits / min / worker"]
+    headers = ["Model", "Fits", "Mean fit wall (s)", "Mean fit CPU (s)", "Fits / min / worker"]
     headers += [f"{speeds[0].repetitions} rep. on {n} workers (min)" for n in workers]
     rows = [
         [
             "all models" if s.model == "all" else f"`{s.model}`",
             s.fits,
             s.mean_fit_wall_s,
+            s.mean_fit_cpu_s,
             s.fits_per_min_per_worker,
             *(s.projected_wall_s[n] / MINUTE_S for n in workers),
         ]
         for s in speeds
     ]
+    basis = "CPU" if all(s.basis == "cpu" for s in speeds) else "wall"
     sizes_text = ",".join(str(s) for s in sizes)
     return [
         "",
         "## Throughput",
         "",
-        "Wall time of each fit (fit and validation) where it ran, over this run's fits (also "
-        "those reused, timed when they were computed). The projection is for the sizes of this "
-        f"run ({sizes_text} weeks): repetitions x the sum over sizes of the mean fit wall, over "
+        "Time of each fit (fit and validation) on the worker that ran it, over this run's fits "
+        "(also those reused, timed when they were computed). Fits per minute and the "
+        f"projection use the {basis} time (CPU time: a worker with a core of its own, the fair "
+        "measure when other work shares the machine). The projection is for the sizes of this "
+        f"run ({sizes_text} weeks): repetitions x the sum over sizes of the mean fit time, over "
         "the workers, and never less than the longest fit (a model alone on the workers; *all "
-        "models*: the whole study). It assumes workers as fast as these; workers that share "
-        "cores with other work are slower.",
+        "models*: the whole study).",
         "",
         markdown_table(headers, rows),
     ]

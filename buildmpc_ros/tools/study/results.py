@@ -271,16 +271,18 @@ class Throughput:
     ----------
     model : str
     fits : int
-        Fits whose wall time was measured (on a worker, fit and validation).
-    mean_fit_wall_s : float
-        Their mean wall time, s.
+        Fits whose time was measured (on a worker, fit and validation).
+    mean_fit_wall_s, mean_fit_cpu_s : float
+        Their mean wall time and mean CPU time (NaN if not measured), s.
+    basis : str
+        "cpu" or "wall": the time the throughput and projection use.
     fits_per_min_per_worker : float
-        60 / ``mean_fit_wall_s``: fits one worker does per minute.
+        60 over the mean fit time: fits one worker does per minute.
     repetitions : int
         Repetitions of the projection (the paper's 100).
     work_s : float
         Fit-seconds of ``repetitions`` repetitions at this run's sizes: ``repetitions`` times
-        the sum over sizes of the mean fit wall, s.
+        the sum over sizes of the mean fit time, s.
     longest_fit_s : float
         The longest fit measured, s.
     projected_wall_s : dict of int to float
@@ -291,6 +293,8 @@ class Throughput:
     model: str
     fits: int
     mean_fit_wall_s: float
+    mean_fit_cpu_s: float
+    basis: str
     fits_per_min_per_worker: float
     repetitions: int
     work_s: float
@@ -308,32 +312,40 @@ def throughput(
     sizes: Sequence[int],
     repetitions: int,
     workers: Sequence[int] = PROJECTED_WORKERS,
+    cpu_s: Sequence[float] | None = None,
 ) -> list[Throughput]:
-    """Per model, the throughput of its fits (``walls_s``: each fit's wall time, s) and the
-    projected wall time of ``repetitions`` repetitions at ``sizes``; a model run alone on the
-    workers (the study's total is at most the sum over models, as they share the workers)."""
+    """Per model, the throughput of its fits and the projected wall time of ``repetitions``
+    repetitions at ``sizes``, that model alone on the workers (and, for more than one model,
+    the whole study as model "all").
+
+    ``walls_s`` and ``cpu_s`` are each fit's wall and CPU time, s. With the CPU times of all of
+    a model's fits the projection uses them (a worker with a core of its own: the fair measure
+    on a machine shared with other work), otherwise the wall times.
+    """
+    cpu_s = [math.nan] * len(fits) if cpu_s is None else list(cpu_s)
     rows = []
     for model in models:
-        walls = {
-            size: [
-                w
-                for f, w in zip(fits, walls_s, strict=True)
-                if f.model == model.name and f.size_weeks == size and w > 0
-            ]
-            for size in sizes
-        }
-        measured = [w for values in walls.values() for w in values]
-        if not measured:
+        mine = [
+            (f.size_weeks, w, c)
+            for f, w, c in zip(fits, walls_s, cpu_s, strict=True)
+            if f.model == model.name and f.size_weeks in sizes and w > 0
+        ]
+        if not mine:
             continue
+        on_cpu = all(math.isfinite(c) and c > 0 for _, _, c in mine)
+        times = {size: [c if on_cpu else w for s, w, c in mine if s == size] for size in sizes}
+        measured = [t for values in times.values() for t in values]
         mean_s = float(np.mean(measured))
         # A size without a measurement (none can be, with the tasks of a study): the mean.
-        per_repetition_s = sum(float(np.mean(v)) if v else mean_s for v in walls.values())
+        per_repetition_s = sum(float(np.mean(v)) if v else mean_s for v in times.values())
         longest_s = max(measured)
         rows.append(
             Throughput(
                 model=model.name,
                 fits=len(measured),
-                mean_fit_wall_s=mean_s,
+                mean_fit_wall_s=float(np.mean([w for _, w, _ in mine])),
+                mean_fit_cpu_s=mean_s if on_cpu else math.nan,
+                basis="cpu" if on_cpu else "wall",
                 fits_per_min_per_worker=60.0 / mean_s,
                 repetitions=repetitions,
                 work_s=repetitions * per_repetition_s,
@@ -351,13 +363,18 @@ def throughput(
 def _all_models(rows: Sequence[Throughput], workers: Sequence[int]) -> Throughput:
     """The whole study: the models' fit-seconds together over the workers (model "all")."""
     fits = sum(r.fits for r in rows)
-    mean_s = sum(r.fits * r.mean_fit_wall_s for r in rows) / fits
+    on_cpu = all(r.basis == "cpu" for r in rows)
+    mean_wall_s = sum(r.fits * r.mean_fit_wall_s for r in rows) / fits
+    mean_cpu_s = sum(r.fits * r.mean_fit_cpu_s for r in rows) / fits
+    mean_s = mean_cpu_s if on_cpu else mean_wall_s
     work_s = sum(r.work_s for r in rows)
     longest_s = max(r.longest_fit_s for r in rows)
     return Throughput(
         model="all",
         fits=fits,
-        mean_fit_wall_s=mean_s,
+        mean_fit_wall_s=mean_wall_s,
+        mean_fit_cpu_s=mean_cpu_s if on_cpu else math.nan,
+        basis="cpu" if on_cpu else "wall",
         fits_per_min_per_worker=60.0 / mean_s,
         repetitions=rows[0].repetitions,
         work_s=work_s,

@@ -160,4 +160,5 @@ def run_tasks(
         results=[run.results[p] for p in back],
         walls_s=[run.walls_s[p] for p in back],
         computed=[run.computed[p] for p in back],
+        cpu_s=[run.cpu_s[p] for p in back],
     )
