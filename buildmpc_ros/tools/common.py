@@ -6,6 +6,7 @@ Each exists once here; a tool that needs one imports it from this module.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -23,6 +24,19 @@ def digest(payload: Any, length: int = 12) -> str:
     JSON does not know are written with ``str``): the key of a cached artefact."""
     text = json.dumps(jsonable(payload), sort_keys=True, default=str)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:length]
+
+
+@functools.cache
+def code_digest(length: int = 12) -> str:
+    """A short SHA-256 digest of this package's Python source (every ``.py`` file under
+    ``buildmpc_ros``, by relative path and bytes): the part of a stored result's key that says
+    which code computed it, so that ``--resume`` never hands back a result of other code."""
+    package = Path(__file__).resolve().parents[1]
+    hasher = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        hasher.update(path.relative_to(package).as_posix().encode("utf-8"))
+        hasher.update(path.read_bytes())
+    return hasher.hexdigest()[:length]
 
 
 def data_digest(value: Any, length: int = 12) -> str:

@@ -19,7 +19,14 @@ from pathlib import Path
 
 from buildmpc_ros.core import validation
 from buildmpc_ros.tools.cluster import Engine, UnitStore, add_engine_arguments, run_units
-from buildmpc_ros.tools.common import data_digest, digest, format_number, markdown_table, write_json
+from buildmpc_ros.tools.common import (
+    code_digest,
+    data_digest,
+    digest,
+    format_number,
+    markdown_table,
+    write_json,
+)
 
 CHARTS = {
     "annual_loads": (
@@ -186,7 +193,8 @@ def case_key(case, weather) -> str:
         weather_key = hashlib.sha256(Path(case.weather_file).read_bytes()).hexdigest()
     else:
         weather_key = data_digest(weather, length=64)
-    return f"{case.name}-{digest({'case': case, 'weather': weather_key}, length=20)}"
+    key = digest({"case": case, "weather": weather_key, "code": code_digest()}, length=20)
+    return f"{case.name}-{key}"
 
 
 def _load(case):

@@ -101,36 +101,59 @@ def test_degree_day_analysis_writes_the_committed_keys():
     assert list(record["lines"]["hysteresis"]) == list(committed["lines"]["hysteresis"])
 
 
-def _old_digest(payload) -> str:
-    """The cache keys' digest as the tool has always computed it."""
+def _expected_digest(payload) -> str:
+    """The cache keys' digest: SHA-256 of the canonical JSON, 12 hex digits."""
     text = json.dumps(payload, sort_keys=True, default=str)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
 
 
+def _keys(config, options, tmp_path, quick):
+    task = compare.RunTask("hysteresis", "heating", parse_time("2025-01-13"), 2.0, 1, None)
+    models = [
+        compare.cache.model_path(
+            tmp_path,
+            family,
+            "x_abc.csv",
+            compare.model_hyperparameters(family, quick, config.horizon_steps, 0),
+        ).name
+        for family in compare.MODEL_FAMILIES
+    ]
+    return compare.training_key(config, options), models, compare.run_key(config, task)
+
+
 @pytest.mark.parametrize("quick", [False, True])
-def test_cache_keys_are_unchanged(quick, tmp_path):
+def test_cache_keys_are_what_the_runs_depend_on_including_the_code(quick, tmp_path, monkeypatch):
     config = LoopConfig()
     options = compare.CompareOptions(quick=quick, train_days=4.0 if quick else 365.0)
+    code = compare.cache.code_digest()
     payload = {
         "config": config.to_dict(),
         "chunks": options.training_chunks(),
         "warmup_days": compare.WARMUP_DAYS,
         "seed": options.seed,
         "controller": "hysteresis",
+        "code": code,
     }
-    assert compare.training_key(config, options).endswith("_" + _old_digest(payload))
-    for family in compare.MODEL_FAMILIES:
+    training, models, run_stem = _keys(config, options, tmp_path, quick)
+    assert training.endswith("_" + _expected_digest(payload))
+    for family, name in zip(compare.MODEL_FAMILIES, models, strict=True):
         hyper = compare.model_hyperparameters(family, quick, config.horizon_steps, 0)
-        path = compare.cache.model_path(tmp_path, family, "x_abc.csv", hyper)
-        assert path.name == f"{family}_abc_{_old_digest(hyper)}.npz"
-    task = compare.RunTask("hysteresis", "heating", parse_time("2025-01-13"), 2.0, 1, None)
+        assert (
+            name == f"{family}_abc_{_expected_digest({'hyperparameters': hyper, 'code': code})}.npz"
+        )
     run = {
         "config": config.to_dict(),
-        "controller": task.controller,
-        "start_s": task.start_s,
-        "days": task.days,
-        "seed": task.seed,
+        "controller": "hysteresis",
+        "start_s": parse_time("2025-01-13"),
+        "days": 2.0,
+        "seed": 1,
         "model": None,
         "mpc": repr(compare.mpc_settings()),
+        "code": code,
     }
-    assert compare.run_key(config, task).endswith("_" + _old_digest(run))
+    assert run_stem.endswith("_" + _expected_digest(run))
+    # Other code: every key changes, so --resume never reuses what other code computed.
+    monkeypatch.setattr(compare.cache, "code_digest", lambda: "another")
+    other = _keys(config, options, tmp_path, quick)
+    assert other[0] != training and other[2] != run_stem
+    assert not set(other[1]) & set(models)

@@ -26,10 +26,10 @@ sensor and meter noise stream for every controller, another one than in training
 Cache (``--cache``, default ``results/tmp/compare``, not committed): the training set
 (``datasets/``), the model files (``models/``) and a record of every closed-loop run
 (``runs/``: its data set CSV and a JSON of the rest), each keyed by a digest of what it
-depends on. Training sets and models are reused whenever their key matches; run records with
-``--resume`` (the default; an interrupted comparison runs only what is missing), and
-``--no-resume`` runs everything again, as after a change of the code (a record does not know
-which version of the code made it). Fits and runs are units of work on ``dask.distributed``
+depends on, the package's source code among it (:func:`buildmpc_ros.tools.common.code_digest`).
+Training sets are reused whenever their key matches; models and run records with ``--resume``
+(the default; an interrupted comparison runs only what is missing), and ``--no-resume`` runs
+everything again. Fits and runs are units of work on ``dask.distributed``
 (:mod:`buildmpc_ros.tools.cluster`: ``--jobs`` local workers or ``--scheduler ADDRESS``; the
 workers write the models and records, so a remote cluster needs the cache folder shared).
 Nothing read from the cache can execute code.

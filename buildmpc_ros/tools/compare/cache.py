@@ -21,7 +21,7 @@ import numpy as np
 from buildmpc_ros.core.config import LoopConfig, format_time
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, MODE_NAMES, MODE_OFF, Dataset
 from buildmpc_ros.core.units import DAY_S
-from buildmpc_ros.tools.common import digest
+from buildmpc_ros.tools.common import code_digest, digest
 from buildmpc_ros.tools.compare.options import WARMUP_DAYS, CompareOptions, mpc_settings
 from buildmpc_ros.tools.weather_option import WeatherChoice
 
@@ -117,6 +117,7 @@ def training_key(
             "warmup_days": WARMUP_DAYS,
             "seed": options.seed,
             "controller": "hysteresis",
+            "code": code_digest(),
             **_weather_key(weather),
         }
     )
@@ -210,7 +211,8 @@ def model_path(cache: Path, family: str, dataset_path: str, hyperparameters: dic
     """The cached model file of ``family`` fitted on the training set at ``dataset_path``:
     keyed by the training set's digest and a digest of the hyperparameters."""
     data_key = Path(dataset_path).stem.rsplit("_", 1)[-1]
-    return cache / "models" / f"{family}_{data_key}_{digest(hyperparameters)}.npz"
+    key = digest({"hyperparameters": hyperparameters, "code": code_digest()})
+    return cache / "models" / f"{family}_{data_key}_{key}.npz"
 
 
 # -------------------------------------------------------------------------------------- runs
@@ -236,6 +238,7 @@ def run_key(config: LoopConfig, task: RunTask, weather: WeatherChoice | None = N
             "seed": task.seed,
             "model": model,
             "mpc": repr(mpc_settings()),
+            "code": code_digest(),
             **_weather_key(weather),
         }
     )

@@ -115,8 +115,8 @@ class CompareOptions:
     reuse_runs : bool
         Take closed-loop runs from the records of an earlier, identical run (same
         configuration, period, seed, settings and model file) instead of running them again
-        (``--resume``, the default). A record does not know the version of the code that made
-        it: after a change of the code, ``--no-resume``.
+        (``--resume``, the default). The records' keys carry a digest of the package's source,
+        so a change of the code runs them again.
     scheduler : str or None
         Address of a ``dask.distributed`` scheduler to run on instead of local workers.
     worker_threads : int

@@ -17,7 +17,7 @@ import numpy as np
 
 from buildmpc_ros.core.types import Dataset
 from buildmpc_ros.tools.cluster import Engine, UnitRun, UnitStore, run_units
-from buildmpc_ros.tools.common import data_digest, digest
+from buildmpc_ros.tools.common import code_digest, data_digest, digest
 from buildmpc_ros.tools.study.models import NETWORK_FAMILIES, StudyModel
 from buildmpc_ros.tools.study.results import FitKey, FitRecord
 from buildmpc_ros.tools.train import HOUR_STEPS
@@ -58,6 +58,7 @@ class Task:
                 "weeks": list(self.weeks),
                 "seed": self.seed if self.model.seeded else None,
                 "prediction_steps": HOUR_STEPS,
+                "code": code_digest(),
                 "data": data_key,
             },
             length=20,
