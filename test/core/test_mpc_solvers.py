@@ -83,9 +83,8 @@ def test_sparse_and_condensed_forms_agree(input_weight: float) -> None:
         dense = MpcQpSolver(horizon, rooms, problem.weights, dense_max_duties=10**6)
         sparse = MpcQpSolver(horizon, rooms, problem.weights, dense_max_duties=0)
         a, b = dense.solve(prediction, problem), sparse.solve(prediction, problem)
-        # R = 0 is a linear programme: interior point first (DAQP's proximal iterations are
-        # not exact there), DAQP for the QP of R > 0
-        assert a.solver == ("piqp" if input_weight == 0 else "daqp") and b.solver == "piqp"
+        # DAQP for the condensed form, the linear programme of R = 0 included
+        assert a.solver == "daqp" and b.solver == "piqp"
         assert a.status == b.status == "optimal"
         reference = solve_with_cvxopt(prediction.to_affine(), problem, problem.weights)
         assert _relative(a.objective, reference.objective) < OBJECTIVE_TOL

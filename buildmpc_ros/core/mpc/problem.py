@@ -15,13 +15,15 @@ step; the slack is in kelvin and ``lambda`` is the cost of one kelvin of violati
 step. ``R = 0`` (the paper's computational study) turns the problem into a linear programme.
 
 This module holds the data of the problem (:class:`MpcWeights`, :class:`MpcProblem`), the
-result every solver returns (:class:`MpcSolution`) and :func:`evaluate_plan`, the single place
+result every solver returns (:class:`MpcSolution`), :func:`evaluate_plan`, the single place
 where a plan's slack and cost are computed from its predicted temperatures, so that every
-solver reports the same objective for the same plan.
+solver reports the same objective for the same plan, and :func:`plan_solution`, which turns a
+QP solver's plan into its :class:`MpcSolution`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -261,3 +263,52 @@ def evaluate_plan(
     r = weights.input_weight_per_room(problem.rooms)
     objective = float(np.sum(r[None, :] * duty**2) + weights.slack_weight * np.sum(slack))
     return slack, objective
+
+
+def plan_solution(
+    plan: np.ndarray | None,
+    temperatures: Callable[[np.ndarray], np.ndarray],
+    problem: MpcProblem,
+    weights: MpcWeights,
+    *,
+    status: str,
+    status_text: str,
+    iterations: int,
+    solve_time_s: float,
+    solver: str,
+) -> MpcSolution:
+    """The :class:`MpcSolution` of a solver's plan, the same way for every QP solver.
+
+    Parameters
+    ----------
+    plan : (N, R) array or None
+        The solver's duties (clipped here into ``[0, duty_max]``); None when it has no usable
+        plan, which gives zero duties and a NaN objective.
+    temperatures : callable
+        The prediction, ``duty (N, R) -> temperature (N, R)`` °C.
+    problem : MpcProblem
+    weights : MpcWeights
+    status, status_text, iterations, solve_time_s, solver
+        As :class:`MpcSolution`.
+
+    Returns
+    -------
+    MpcSolution
+        Temperatures, slack and objective computed from the prediction for the clipped plan
+        (:func:`evaluate_plan`), so consistent and feasible whichever solver made it.
+    """
+    shape = (problem.horizon, problem.rooms)
+    duty = np.zeros(shape) if plan is None else clip_duty(np.reshape(plan, shape), problem)
+    temperature = temperatures(duty)
+    slack, objective = evaluate_plan(duty, temperature, problem, weights)
+    return MpcSolution(
+        duty=duty,
+        temperature_c=temperature,
+        slack_k=slack,
+        objective=objective if plan is not None else float("nan"),
+        status=status,
+        status_text=status_text,
+        iterations=iterations,
+        solve_time_s=solve_time_s,
+        solver=solver,
+    )

@@ -71,8 +71,7 @@ from buildmpc_ros.core.mpc.problem import (
     MpcSolution,
     MpcWeights,
     check_solver_arguments,
-    clip_duty,
-    evaluate_plan,
+    plan_solution,
     resolve_weights,
 )
 from buildmpc_ros.core.types import AffinePrediction
@@ -339,20 +338,18 @@ class AffineMpcSolver:
         x = np.asarray(result.x, dtype=float)
         if x.shape != (2 * nr,) or not np.all(np.isfinite(x)):
             status = STATUS_FAILED
+        plan = None
         if status in USABLE_STATUSES:
             self._last_x = x.copy()
             self._last_y = np.asarray(result.y, dtype=float).copy()
-            duty = clip_duty(x[:nr].reshape(n, r), problem)
+            plan = x[:nr]
         else:
             self.reset()
-            duty = np.zeros((n, r))
-        temperature = prediction.temperatures(duty)
-        slack, objective = evaluate_plan(duty, temperature, problem, weights)
-        return MpcSolution(
-            duty=duty,
-            temperature_c=temperature,
-            slack_k=slack,
-            objective=objective if status in USABLE_STATUSES else float("nan"),
+        return plan_solution(
+            plan,
+            prediction.temperatures,
+            problem,
+            weights,
             status=status,
             status_text=text,
             iterations=iterations,

@@ -102,6 +102,23 @@ class RecursivePrediction:
             and np.all(np.isfinite(self._dense_or_data()))
         )
 
+    def structure_key(self) -> tuple:
+        """Everything but the free response, as bytes: equal keys give the same condensed gain
+        (:meth:`to_affine`), so a solver can keep it between instants."""
+        w = self.neighbours
+        parts = [self.horizon, self.own_gain.shape, self.input_gain.shape]
+        if _is_sparse(w):
+            w = w.tocsr()
+            parts += [w.indptr.tobytes(), w.indices.tobytes(), w.data.tobytes()]
+        else:
+            parts.append(w.tobytes())
+        return (
+            *parts,
+            self.own_gain.tobytes(),
+            self.neighbour_gain.tobytes(),
+            self.input_gain.tobytes(),
+        )
+
     def _dense_or_data(self) -> np.ndarray:
         return self.neighbours.data if _is_sparse(self.neighbours) else self.neighbours
 

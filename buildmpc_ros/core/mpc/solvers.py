@@ -5,10 +5,13 @@ Which solver
 - **Small problems, condensed form** (an :class:`~buildmpc_ros.core.types.AffinePrediction`,
   or a :class:`~.recursion.RecursivePrediction` with at most ``dense_max_duties`` duties,
   condensed first): DAQP, a dual active-set solver made for MPC. It solves the problem to
-  machine precision in a finite number of steps (no tolerance to tune), and is started from
-  the previous plan shifted one step (its active set). The duty Hessian is zero for
-  ``R = 0`` and the slack Hessian always is, so it runs its proximal-point iterations, which
-  converge to the exact optimum of the unregularised problem.
+  machine precision in a finite number of steps (no tolerance to tune). The duty Hessian is
+  zero for ``R = 0`` and the slack Hessian always is, so it runs its proximal-point
+  iterations, which converge to the exact optimum of the unregularised problem (the linear
+  programme of ``R = 0`` included). Between instants of one model only the free response
+  changes, so the condensed matrices are kept (:class:`~.sparse.CondensedForm`) and so is
+  DAQP's workspace: each instant updates the bounds and starts from the previous active set
+  (a fresh set-up starts from the previous plan shifted one step).
 - **Large problems, sparse form** (a recursion with more duties): PIQP, a proximal interior
   point method for sparse QPs, on the form of :func:`~.sparse.sparse_qp` whose size grows
   linearly with N·R.
@@ -18,9 +21,8 @@ Retry chain
 An attempt that ends without a certified optimum (an iteration limit, cycling, a numerical
 failure, a point that breaks a constraint by more than :data:`FEASIBILITY_TOL`) is never an
 excuse to give up: the next solver of the chain gets the problem, ``daqp -> piqp -> clarabel``
-in condensed form (``piqp -> clarabel -> daqp`` for the linear programme of ``R = 0``) and
-``piqp -> clarabel`` in sparse form (Clarabel: another interior-point method, with its own
-KKT solver and scaling). Only when every solver failed is the status
+in condensed form and ``piqp -> clarabel`` in sparse form (Clarabel: another interior-point
+method, with its own KKT solver and scaling). Only when every solver failed is the status
 ``"failed"``, and only the time limit stops the chain early (``"time_limit"``, also when a plan
 arrives after the limit: it is late). OSQP (:class:`~.qp.AffineMpcSolver`) stays available,
 but ADMM needs 1e-7 tolerances and polishing to be exact here and then stalls on linear
@@ -34,7 +36,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -46,12 +47,11 @@ from buildmpc_ros.core.mpc.problem import (
     MpcSolution,
     MpcWeights,
     check_solver_arguments,
-    clip_duty,
-    evaluate_plan,
+    plan_solution,
     resolve_weights,
 )
 from buildmpc_ros.core.mpc.recursion import RecursivePrediction
-from buildmpc_ros.core.mpc.sparse import QpData, condensed_qp, sparse_qp
+from buildmpc_ros.core.mpc.sparse import CondensedForm, QpData, sparse_qp
 from buildmpc_ros.core.types import AffinePrediction
 
 __all__ = ["DENSE_MAX_DUTIES", "FEASIBILITY_TOL", "MpcQpSolver", "QpResult", "solve_qp"]
@@ -80,6 +80,12 @@ _DAQP_FLAGS = {
 _DAQP_PROX = 1e-4
 # DAQP reads bounds beyond this as absent.
 _DAQP_INF = 1e30
+# Termination of DAQP's proximal-point iterations (outer steps smaller than this). With its
+# default (1e-6) it stopped "optimal" 2.4e-6 (relative) above the optimum of a linear
+# programme (R = 0) of the validated plant; at 1e-12 it met Clarabel at 1e-10 tolerances
+# within 1e-9 on 285 real instants and 100 random ones, in the same number of iterations.
+_DAQP_ETA_PROX = 1e-12
+_DAQP_SETTINGS = {"eps_prox": _DAQP_PROX, "eta_prox": _DAQP_ETA_PROX}
 
 
 @dataclass
@@ -132,19 +138,42 @@ def _violation(qp: QpData, x: np.ndarray) -> float:
 def _daqp(qp: QpData, warm_x: np.ndarray | None, time_left_s: float) -> _Attempt:
     import daqp
 
-    a = np.ascontiguousarray(qp.a if isinstance(qp.a, np.ndarray) else qp.a.toarray())
     upper = np.concatenate([qp.var_upper, qp.row_upper])
     lower = np.concatenate([qp.var_lower, qp.row_lower])
-    upper = np.where(np.isfinite(upper), upper, _DAQP_INF)
-    lower = np.where(np.isfinite(lower), lower, -_DAQP_INF)
-    sense = np.zeros(upper.size, dtype=np.int32)
-    kwargs: dict[str, Any] = {"eps_prox": _DAQP_PROX}
-    if warm_x is not None:
-        kwargs["primal_start"] = warm_x
-    x, _, flag, info = daqp.solve(np.diag(qp.p_diag), qp.q, a, upper, lower, sense, **kwargs)
+    upper[~np.isfinite(upper)] = _DAQP_INF
+    lower[~np.isfinite(lower)] = -_DAQP_INF
+    workspace = qp.workspace if isinstance(qp.workspace, dict) else {}
+    model = workspace.get("daqp")
+    iterations = 0
+    if model is not None:
+        # Same P and A as the QP this model last solved: only the bounds are new, and DAQP
+        # starts from the active set of that solve.
+        model.update(bupper=upper, blower=lower)
+        if model.update(bupper=upper, blower=lower) >= 0:
+            x, _, flag, info = model.solve()
+            iterations = int(info["iterations"])
+            if int(flag) == _DAQP_OPTIMAL:
+                return _Attempt(np.asarray(x, float), "daqp: optimal", iterations)
+        workspace.pop("daqp", None)  # a stale active set must not decide: start afresh
+    a = qp.a if isinstance(qp.a, np.ndarray) else qp.a.toarray()
+    model = daqp.Model()
+    model.settings = _DAQP_SETTINGS
+    model.setup(
+        np.diag(qp.p_diag),
+        qp.q,
+        np.ascontiguousarray(a),
+        upper,
+        lower,
+        np.zeros(upper.size, dtype=np.int32),
+        primal_start=warm_x,
+    )
+    x, _, flag, info = model.solve()
+    iterations += int(info["iterations"])
     text = f"daqp: {_DAQP_FLAGS.get(int(flag), str(flag))}"
     ok = int(flag) == _DAQP_OPTIMAL
-    return _Attempt(np.asarray(x, float) if ok else None, text, int(info["iterations"]))
+    if ok and qp.workspace is not None:
+        workspace["daqp"] = model
+    return _Attempt(np.asarray(x, float) if ok else None, text, iterations)
 
 
 def _piqp(qp: QpData, warm_x: np.ndarray | None, time_left_s: float) -> _Attempt:
@@ -226,12 +255,9 @@ def _clarabel(qp: QpData, warm_x: np.ndarray | None, time_left_s: float) -> _Att
 
 
 _SOLVERS = {"daqp": _daqp, "piqp": _piqp, "clarabel": _clarabel}
+#: Condensed form, QP (R > 0) and linear programme (R = 0) alike: DAQP reaches the optimum of
+#: the linear programme through proximal-point iterations run to ``_DAQP_ETA_PROX``.
 DENSE_CHAIN = ("daqp", "piqp", "clarabel")
-#: R = 0 makes the condensed problem a linear programme. DAQP reaches it only through
-#: proximal-point iterations, which stopped "optimal" 2.4e-6 (relative) above the optimum of
-#: PIQP, Clarabel and CVXOPT on a real instant of the validated plant; the interior-point
-#: solvers with 1e-10 tolerances are exact there.
-DENSE_LP_CHAIN = ("piqp", "clarabel", "daqp")
 SPARSE_CHAIN = ("piqp", "clarabel")
 
 
@@ -318,10 +344,15 @@ class MpcQpSolver:
         self.time_limit_s = time_limit_s
         self.dense_max_duties = int(dense_max_duties)
         self._last_x: np.ndarray | None = None
+        self._form: CondensedForm | None = None
+        self._gain_key: tuple | None = None
+        self._gain_c: np.ndarray | None = None
 
     def reset(self) -> None:
-        """Forget the previous solution (the next solve starts cold)."""
+        """Forget the previous solution and active set (the next solve starts cold)."""
         self._last_x = None
+        if self._form is not None:
+            self._form.workspace.clear()
 
     def build(
         self, prediction: AffinePrediction | RecursivePrediction, problem: MpcProblem
@@ -329,14 +360,26 @@ class MpcQpSolver:
         """The QP, the solver chain and the prediction the plan is evaluated with."""
         weights = resolve_weights(problem, self.weights)
         if isinstance(prediction, RecursivePrediction):
-            if self.horizon * self.rooms <= self.dense_max_duties:
-                prediction = prediction.to_affine()
-            else:
+            if self.horizon * self.rooms > self.dense_max_duties:
                 return sparse_qp(prediction, problem, weights), SPARSE_CHAIN, prediction
+            prediction = self._condensed(prediction)
         if not isinstance(prediction, AffinePrediction):
             raise ValueError(f"cannot solve a {type(prediction).__name__}")
-        qp = condensed_qp(prediction, problem, weights)
-        return qp, DENSE_LP_CHAIN if qp.is_lp else DENSE_CHAIN, prediction
+        nr = self.horizon * self.rooms
+        gain = prediction.gain_c.reshape(nr, nr)
+        form = self._form
+        if form is None or not form.matches(gain, weights, problem.duty_max):
+            form = self._form = CondensedForm(gain, self.rooms, weights, problem.duty_max)
+        return form.qp(prediction.offset_c, problem), DENSE_CHAIN, prediction
+
+    def _condensed(self, prediction: RecursivePrediction) -> AffinePrediction:
+        """The recursion condensed; its gain is computed once per model coefficients (the
+        free response is all that changes between instants)."""
+        key = prediction.structure_key()
+        if key != self._gain_key:
+            self._gain_c = prediction.to_affine().gain_c
+            self._gain_key = key
+        return AffinePrediction(offset_c=prediction.free_c, gain_c=self._gain_c)
 
     def solve(
         self,
@@ -365,6 +408,8 @@ class MpcQpSolver:
         self._check(prediction, problem)
         weights = resolve_weights(problem, self.weights)
         qp, chain, evaluated = self.build(prediction, problem)
+        if not warm_start and isinstance(qp.workspace, dict):
+            qp.workspace.clear()
         warm = None
         if warm_start and self._last_x is not None and self._last_x.size == qp.variables:
             warm = _shift_blocks(self._last_x, n, r)
@@ -378,19 +423,17 @@ class MpcQpSolver:
             status = STATUS_OPTIMAL
         else:
             status = STATUS_TIME_LIMIT if result.timed_out else STATUS_FAILED
+        plan = None
         if status == STATUS_OPTIMAL:
             self._last_x = x.copy()
-            duty = clip_duty(x[qp.duty].reshape(n, r), problem)
+            plan = x[qp.duty]
         else:
             self.reset()
-            duty = np.zeros((n, r))
-        temperature = evaluated.temperatures(duty)
-        slack, objective = evaluate_plan(duty, temperature, problem, weights)
-        return MpcSolution(
-            duty=duty,
-            temperature_c=temperature,
-            slack_k=slack,
-            objective=objective if status == STATUS_OPTIMAL else float("nan"),
+        return plan_solution(
+            plan,
+            evaluated.temperatures,
+            problem,
+            weights,
             status=status,
             status_text=text,
             iterations=result.iterations,

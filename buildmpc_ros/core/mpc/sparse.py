@@ -19,12 +19,16 @@ problem with ``z = G u`` substituted (no equality rows, a dense G below its diag
 
 Both come as a :class:`QpData` ``min 1/2 x'Px + q'x, row_lower <= A x <= row_upper,
 var_lower <= x <= var_upper`` that every solver adapter of :mod:`.solvers` reads.
+
+Between two control instants of the same model only the free response changes, so only the
+bounds of the condensed QP do: :class:`CondensedForm` keeps its matrices (and the solver's
+workspace) and writes the bounds of each instant into them.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # scipy is imported where sparse matrices are built: small problems need none
     import scipy.sparse as sp
@@ -35,7 +39,7 @@ from buildmpc_ros.core.mpc.problem import MpcProblem, MpcWeights
 from buildmpc_ros.core.mpc.recursion import RecursivePrediction
 from buildmpc_ros.core.types import AffinePrediction
 
-__all__ = ["QpData", "condensed_qp", "sparse_qp"]
+__all__ = ["CondensedForm", "QpData", "condensed_qp", "sparse_qp"]
 
 
 @dataclass
@@ -54,6 +58,9 @@ class QpData:
         Where the N·R duties sit in x (row-major over (step, room)).
     equality_rows : int
         The first rows that are equalities (the model's recursion; 0 in condensed form).
+    workspace : object, optional
+        Solver state shared by the QPs of one :class:`CondensedForm` (same P and A, other
+        bounds), so that a solver can update its bounds instead of setting up anew.
     """
 
     p_diag: np.ndarray
@@ -65,6 +72,7 @@ class QpData:
     var_upper: np.ndarray
     duty: slice
     equality_rows: int
+    workspace: Any = None
 
     @property
     def variables(self) -> int:
@@ -89,12 +97,13 @@ def _cost(n: int, r: int, weights: MpcWeights, blocks: int) -> tuple[np.ndarray,
     return p, q
 
 
-def _variable_bounds(n: int, problem: MpcProblem, blocks: int) -> tuple[np.ndarray, np.ndarray]:
-    nr = n * problem.rooms
+def _variable_bounds(n: int, duty_max: np.ndarray, blocks: int) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of ``[u, (z,) eps]``: ``0 <= u <= duty_max``, ``eps >= 0``."""
+    nr = n * duty_max.size
     lower = np.full(blocks * nr, -np.inf)
     upper = np.full(blocks * nr, np.inf)
     lower[:nr] = 0.0
-    upper[:nr] = np.tile(problem.duty_max, n)
+    upper[:nr] = np.tile(duty_max, n)
     lower[-nr:] = 0.0
     return lower, upper
 
@@ -124,29 +133,88 @@ def sparse_qp(prediction: RecursivePrediction, problem: MpcProblem, weights: Mpc
         [np.zeros(nr), np.full(nr, np.inf), problem.upper_c.ravel() - offset]
     )
     p, q = _cost(n, r, weights, 3)
-    var_lower, var_upper = _variable_bounds(n, problem, 3)
+    var_lower, var_upper = _variable_bounds(n, problem.duty_max, 3)
     return QpData(p, q, a, row_lower, row_upper, var_lower, var_upper, slice(0, nr), nr)
 
 
 def condensed_qp(prediction: AffinePrediction, problem: MpcProblem, weights: MpcWeights) -> QpData:
     """The condensed QP of the module documentation (``2 N·R`` variables, dense A)."""
-    n, r = prediction.horizon, prediction.rooms
-    nr = n * r
-    gain = prediction.gain_c.reshape(nr, nr)
-    eye = np.eye(nr)
-    a = np.block([[gain, eye], [gain, -eye]])
-    offset = prediction.offset_c.ravel()
-    row_lower = np.concatenate([problem.lower_c.ravel() - offset, np.full(nr, -np.inf)])
-    row_upper = np.concatenate([np.full(nr, np.inf), problem.upper_c.ravel() - offset])
-    p, q = _cost(n, r, weights, 2)
-    var_lower, var_upper = _variable_bounds(n, problem, 2)
-    # An upper bound on each slack that no optimum reaches (its violation at the worst
-    # duties): it changes no solution, and keeps every variable of the LP (R = 0) bounded, on
-    # which DAQP's proximal iterations otherwise stopped as "unbounded" once in ~100 problems.
-    reach = np.abs(gain) @ np.tile(problem.duty_max, n)
-    worst = np.maximum(
-        np.where(np.isfinite(row_lower[:nr]), row_lower[:nr], 0.0),
-        -np.where(np.isfinite(row_upper[nr:]), row_upper[nr:], 0.0),
-    )
-    var_upper[nr:] = np.maximum(worst, 0.0) + reach + 1.0
-    return QpData(p, q, a, row_lower, row_upper, var_lower, var_upper, slice(0, nr), 0)
+    gain = prediction.gain_c.reshape(prediction.horizon * prediction.rooms, -1)
+    form = CondensedForm(gain, prediction.rooms, weights, problem.duty_max)
+    return form.qp(prediction.offset_c, problem)
+
+
+class CondensedForm:
+    """The matrices of the condensed QP of one gain, weights and ``duty_max``.
+
+    Parameters
+    ----------
+    gain : (N·R, N·R) array, K per unit duty
+        ``gain_c`` of an :class:`~buildmpc_ros.core.types.AffinePrediction`, reshaped
+        (row-major over (step, room) on both sides).
+    rooms : int
+    weights : MpcWeights
+    duty_max : (R,) array
+
+    Attributes
+    ----------
+    gain, a, p_diag, q : arrays
+        G, the rows ``[[G, I], [G, -I]]`` and the cost of ``[u, eps]``.
+    workspace : dict
+        Handed to every :class:`QpData` of this form (see :attr:`QpData.workspace`).
+    """
+
+    def __init__(
+        self, gain: np.ndarray, rooms: int, weights: MpcWeights, duty_max: np.ndarray
+    ) -> None:
+        nr = gain.shape[0]
+        n = nr // rooms
+        self.gain = gain
+        self.rooms = rooms
+        self.weights = weights
+        self.duty_max = np.array(duty_max, dtype=float)
+        eye = np.eye(nr)
+        self.a = np.ascontiguousarray(np.block([[gain, eye], [gain, -eye]]))
+        self.p_diag, self.q = _cost(n, rooms, weights, 2)
+        self._var_lower, self._var_upper = _variable_bounds(n, self.duty_max, 2)
+        # The largest temperature change any duties in [0, duty_max] can make, K.
+        self._reach = np.abs(gain) @ np.tile(self.duty_max, n)
+        self.workspace: dict[str, Any] = {}
+
+    def matches(self, gain: np.ndarray, weights: MpcWeights, duty_max: np.ndarray) -> bool:
+        """Whether this form is the one of ``gain``, ``weights`` and ``duty_max``."""
+        return (
+            weights == self.weights
+            and np.array_equal(duty_max, self.duty_max)
+            and (gain is self.gain or np.array_equal(gain, self.gain))
+        )
+
+    def qp(self, offset_c: np.ndarray, problem: MpcProblem) -> QpData:
+        """The QP of one instant: free response ``offset_c`` (N, R) °C and the comfort bounds."""
+        nr = self.gain.shape[0]
+        offset = np.ravel(offset_c)
+        low = problem.lower_c.ravel() - offset
+        high = problem.upper_c.ravel() - offset
+        row_lower = np.concatenate([low, np.full(nr, -np.inf)])
+        row_upper = np.concatenate([np.full(nr, np.inf), high])
+        var_upper = self._var_upper.copy()
+        # An upper bound on each slack that no optimum reaches (its violation at the worst
+        # duties): it changes no solution, and keeps every variable of the LP (R = 0) bounded,
+        # on which DAQP's proximal iterations otherwise stopped as "unbounded" once in ~100
+        # problems.
+        worst = np.maximum(
+            np.where(np.isfinite(low), low, 0.0), -np.where(np.isfinite(high), high, 0.0)
+        )
+        var_upper[nr:] = np.maximum(worst, 0.0) + self._reach + 1.0
+        return QpData(
+            self.p_diag,
+            self.q,
+            self.a,
+            row_lower,
+            row_upper,
+            self._var_lower,
+            var_upper,
+            slice(0, nr),
+            0,
+            self.workspace,
+        )
