@@ -383,12 +383,53 @@ class ArmaxModel(DynamicsModel):
         """(B, N, R) ambient and solar contribution of every horizon step."""
         p, n = timeline.past, timeline.horizon
         solar = self._solar(timeline)
-        out = np.zeros((timeline.windows, n, self.rooms))
-        for lag in range(self.delta + 1):
-            window = slice(p - lag, p - lag + n)
-            out += timeline.ambient_c[:, window, None] * coef["e"][None, None, :, lag]
-            out += np.einsum("bnt,rt->bnr", solar[:, window], coef["s"][:, lag])
+        # Step j of the horizon reads the disturbances of steps j - lag: index p + j - lag.
+        index = p + np.arange(n)[:, None] - np.arange(self.delta + 1)[None, :]  # (N, δ+1)
+        out = np.einsum("bjl,rl->bjr", timeline.ambient_c[:, index], coef["e"])
+        out += np.einsum("bjlt,rlt->bjr", solar[:, index], coef["s"])
         return out
+
+    def _free_response(self, timeline: Timeline) -> np.ndarray:
+        """(B, N, R) prediction with every planned duty zero, °C.
+
+        The same recursion as :meth:`_predict_timeline` without a loop over the steps: what
+        is known at the start (disturbances, measured temperatures, past inputs) enters each
+        step as an injection ``e[j]``, and the predicted temperatures are the response of the
+        recursion to it, ``y = T e`` with ``T`` the block lower-triangular response matrix of
+        the coefficients, kept between calls.
+        """
+        coef = self._split()
+        p, n, r = timeline.past, timeline.horizon, self.rooms
+        weights = timeline.neighbour_weights
+        injection = self._disturbance_terms(timeline, coef)
+        # Terms of step j that read instant p + j - lag <= p (measured) or the input of step
+        # j - lag < 0 (past): only the first δ + 1 steps have them.
+        steps, lags = np.nonzero(np.arange(n)[:, None] <= np.arange(self.delta + 1)[None, :])
+        measured = timeline.temperature_c[:, p + steps - lags]  # (B, pairs, R)
+        known = coef["a"].T[lags] * measured + coef["c"].T[lags] * (measured @ weights.T)
+        past = lags > steps
+        known[:, past] += coef["b"].T[lags[past]] * timeline.past_input[:, (p + steps - lags)[past]]
+        np.add.at(injection, (slice(None), steps), known)
+        response = self._response_matrix(n, weights, coef)
+        return (injection.reshape(timeline.windows, n * r) @ response.T).reshape(-1, n, r)
+
+    def _response_matrix(
+        self, horizon: int, weights: np.ndarray, coef: dict[str, np.ndarray]
+    ) -> np.ndarray:
+        """(N·R, N·R): temperature of (step k, room i) per unit injected at (step j, room m)."""
+        key = (horizon, weights.tobytes(), self.theta.tobytes())
+        cached = getattr(self, "_response_cache", None)
+        if cached is None or cached[0] != key:
+            unit = RecursivePrediction(
+                free_c=np.zeros((horizon, self.rooms)),
+                own_gain=coef["a"].T,
+                neighbour_gain=coef["c"].T,
+                neighbours=weights,
+                input_gain=np.ones((1, self.rooms)),
+            )
+            matrix = unit.to_affine().gain_c.reshape(horizon * self.rooms, -1)
+            cached = self._response_cache = (key, matrix)
+        return cached[1]
 
     def _predict_timeline(self, timeline: Timeline, inputs: np.ndarray) -> np.ndarray:
         coef = self._split()
@@ -424,8 +465,7 @@ class ArmaxModel(DynamicsModel):
         l = 1..δ+1 and ``b_l`` the input coefficient of lag l times the duty's gain.
         """
         timeline = self.timeline(history, forecast)
-        n, r = forecast.horizon, self.rooms
-        free = self._predict_timeline(timeline, np.zeros((1, n, r)))[0]
+        free = self._free_response(timeline)[0]
         coef = self._split()
         return RecursivePrediction(
             free_c=free,
