@@ -305,29 +305,54 @@ class ForestModel(DynamicsModel):
     # ------------------------------------------------------------------ features
     def disturbance_features(self, timeline: Timeline, room: int, step: int) -> np.ndarray:
         """``X_d`` of horizon step ``step`` (1-based) for room index ``room``, (B, F)."""
+        last, ahead = self._shared(timeline, [step])
+        return _assemble(self._room_features(timeline, room), last, ahead[0])
+
+    def _room_features(self, timeline: Timeline, room: int) -> np.ndarray:
+        """(B, F_room): the temperature changes, neighbour differences and room temperature."""
         p = timeline.past
         y = timeline.temperature_c[:, :, room]
         columns = [y[:, p - lag] - y[:, p - lag - 1] for lag in range(self.lags)]
         if timeline.has_neighbours[room]:
             nb = timeline.neighbour_temperature_c[:, :, room]
             columns += [nb[:, p - lag] - y[:, p - lag] for lag in range(self.lags)]
-        span = slice(p, p + step)
-        end_s = timeline.t0_s + step * self.step_s
-        longitude = timeline.site.longitude_deg
-        columns += [
-            y[:, p],
-            timeline.ambient_c[:, p - 1],
-            timeline.ambient_c[:, span].mean(axis=1),
-            timeline.ambient_c[:, p + step - 1],
-            timeline.ghi_w_m2[:, span].mean(axis=1),
-            timeline.i_vert_w_m2[:, span].mean(axis=1),
-            timeline.i_vert_w_m2[:, p + step - 1],
-            timeline.ghi_w_m2[:, p - 1],
-        ]
-        columns += list(time_of_day_features(timeline.t0_s, longitude).T)
-        columns += list(time_of_day_features(end_s, longitude).T)
-        columns += list(time_of_year_features(timeline.t0_s).T)
+        columns.append(y[:, p])
         return np.stack(columns, axis=1)
+
+    def _shared(
+        self, timeline: Timeline, steps: list[int] | np.ndarray
+    ) -> tuple[list[np.ndarray], list[list[np.ndarray]]]:
+        """The columns every room shares: those of now, and those of each of ``steps``
+        (1-based), to be computed once for all rooms."""
+        p = timeline.past
+        longitude = timeline.site.longitude_deg
+        now_day = time_of_day_features(timeline.t0_s, longitude)
+        year = time_of_year_features(timeline.t0_s)
+        last = [
+            timeline.ambient_c[:, p - 1],
+            timeline.ghi_w_m2[:, p - 1],
+            now_day[:, 0],
+            now_day[:, 1],
+            year[:, 0],
+            year[:, 1],
+        ]
+        steps = np.asarray(steps, dtype=np.int64)
+        end_day = time_of_day_features(timeline.t0_s[:, None] + steps * self.step_s, longitude)
+        ahead = []
+        for column, k in enumerate(steps.tolist()):
+            span = slice(p, p + k)
+            ahead.append(
+                [
+                    timeline.ambient_c[:, span].mean(axis=1),
+                    timeline.ambient_c[:, p + k - 1],
+                    timeline.ghi_w_m2[:, span].mean(axis=1),
+                    timeline.i_vert_w_m2[:, span].mean(axis=1),
+                    timeline.i_vert_w_m2[:, p + k - 1],
+                    end_day[:, column, 0],
+                    end_day[:, column, 1],
+                ]
+            )
+        return last, ahead
 
     def control_features(self, timeline: Timeline, inputs: np.ndarray, room: int, step: int):
         """``X_c`` of horizon step ``step`` for room index ``room``, (B, step+input_lags+1):
@@ -457,22 +482,29 @@ class ForestModel(DynamicsModel):
         n, r = forecast.horizon, self.rooms
         self._check_horizon(n)
         stacked = self._stacked(n)
-        x_d = [
-            self.disturbance_features(timeline, i, step)[0]
-            for i in range(r)
-            for step in range(1, n + 1)
-        ]
-        coef = stacked.mean_coef(x_d)  # (R·N, P), row i·N + step - 1
-        zero = np.zeros((1, n, r))
-        offset = np.zeros((n, r))
-        gain = np.zeros((n, r, n, r))
+        # The columns shared by all rooms once per step, then the rooms' own: (R·N, F) with
+        # row i·N + step - 1, zero-padded for rooms without neighbours.
+        last, ahead = self._shared(timeline, np.arange(1, n + 1))
+        blocks = []
         for i in range(r):
-            x_c = self.control_features(timeline, zero, i, n)[0]  # u_0..u_{n-1}, past, 1
-            past_and_one = x_c[n:]
-            for step in range(1, n + 1):
-                c = coef[i * n + step - 1, : step + past_and_one.size]
-                offset[step - 1, i] = timeline.temperature_c[0, -1, i] + c[step:] @ past_and_one
-                gain[step - 1, i, :step, i] = c[:step] * timeline.future_gain[0, i]
+            own = self._room_features(timeline, i)
+            blocks.append(np.concatenate([_assemble(own, last, ahead[k]) for k in range(n)]))
+        x_d = np.zeros((r * n, max(stacked.features, max(b.shape[1] for b in blocks))))
+        for i, block in enumerate(blocks):
+            x_d[i * n : (i + 1) * n, : block.shape[1]] = block
+        coef = stacked.mean_coef(x_d).reshape(r, n, -1)  # (room, step - 1, P)
+        # Row step - 1 of room i: u_0..u_{step-1}, then the past inputs and the constant.
+        steps = np.arange(n)
+        tail = steps[:, None] + 1 + np.arange(self.input_lags + 1)[None, :]  # (N, lags + 1)
+        past = timeline.past_input[0, ::-1, :][: self.input_lags]  # (input_lags, R)
+        past_and_one = np.concatenate([past, np.ones((1, r))], axis=0).T  # (R, lags + 1)
+        offset = timeline.temperature_c[0, -1][None, :] + np.einsum(
+            "ikq,iq->ki", coef[:, steps[:, None], tail], past_and_one
+        )
+        planned = coef[:, :, :n] * (steps[None, :] <= steps[:, None])[None]  # (i, k, j)
+        gain = np.zeros((n, r, n, r))
+        rooms = np.arange(r)
+        gain[:, rooms, :, rooms] = planned * timeline.future_gain[0][:, None, None]
         return AffinePrediction(offset_c=offset, gain_c=gain)
 
     def _stacked(self, horizon: int) -> StackedForests:
@@ -618,26 +650,39 @@ class StackedForests:
             features=int(np.max(np.concatenate(parts["f"]))) + 1,
         )
 
-    def mean_coef(self, x_d: list[np.ndarray]) -> np.ndarray:
-        """(owners, P) tree-averaged leaf coefficients, ``x_d[o]`` the features of owner o."""
+    def mean_coef(self, x_d: list[np.ndarray] | np.ndarray) -> np.ndarray:
+        """(owners, P) tree-averaged leaf coefficients, ``x_d[o]`` the features of owner o
+        (a list, or an (owners, F) array zero-padded for owners with fewer features)."""
         if len(x_d) != self.owners:
             raise ValueError(f"need features of {self.owners} owners, got {len(x_d)}")
-        width = max(self.features, max(x.size for x in x_d))
-        x = np.zeros((self.owners, width))
-        for o, values in enumerate(x_d):
-            x[o, : values.size] = values
+        if isinstance(x_d, np.ndarray) and x_d.ndim == 2:
+            x = x_d
+        else:
+            width = max(self.features, max(x.size for x in x_d))
+            x = np.zeros((self.owners, width))
+            for o, values in enumerate(x_d):
+                x[o, : values.size] = values
         # The trees compare in float32, as scikit-learn does (see TreeArrays.leaves).
-        x = x.astype(np.float32).astype(np.float64)
-        node = self.roots.copy()
-        sample = x[self.owner]
-        trees = np.arange(node.size)
+        x = np.ascontiguousarray(x, dtype=np.float32).astype(np.float64).ravel()
+        # Each tree reads its owner's row of x: flat index owner * width + feature.
+        row_start = self.owner * (x.size // self.owners)
+        node = self.roots
         for _ in range(self.depth):
-            go_left = sample[trees, self.feature[node]] <= self.threshold[node]
+            go_left = x[row_start + self.feature[node]] <= self.threshold[node]
             node = np.where(go_left, self.left[node], self.right[node])
         coef = self.leaf_coef[self.leaf_row[node]]
         counts = np.bincount(self.owner, minlength=self.owners)
         starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
         return np.add.reduceat(coef, starts, axis=0) / counts[:, None]
+
+
+def _assemble(room_part: np.ndarray, last: list[np.ndarray], ahead: list[np.ndarray]) -> np.ndarray:
+    """``X_d`` (B, F) in the order of :meth:`ForestModel.disturbance_feature_names`."""
+    ambient_last, ghi_last, day_sin, day_cos, year_sin, year_cos = last
+    ambient_mean, ambient_end, ghi_mean, ivert_mean, ivert_end, end_sin, end_cos = ahead
+    shared = [ambient_last, ambient_mean, ambient_end, ghi_mean, ivert_mean, ivert_end, ghi_last]
+    shared += [day_sin, day_cos, end_sin, end_cos, year_sin, year_cos]
+    return np.concatenate([room_part, np.stack(shared, axis=1)], axis=1)
 
 
 def _has_neighbours(model: DynamicsModel) -> tuple[np.ndarray, np.ndarray]:
