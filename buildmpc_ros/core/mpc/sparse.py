@@ -114,17 +114,33 @@ def sparse_qp(prediction: RecursivePrediction, problem: MpcProblem, weights: Mpc
 
     n, r = prediction.horizon, prediction.rooms
     nr = n * r
-    eye = sp.identity(nr, format="csr")
-    dyn_z = sp.identity(nr, format="csr")
-    dyn_u = sp.csr_matrix((nr, nr))
-    for lag, a in enumerate(prediction.state_matrices(), start=1):
-        if lag < n:
-            dyn_z = dyn_z - sp.kron(sp.eye(n, k=-lag), a, format="csr")
-    for lag, b in enumerate(prediction.input_gain):
-        if lag < n:
-            dyn_u = dyn_u - sp.kron(sp.eye(n, k=-lag), sp.diags(b), format="csr")
-    zero = sp.csr_matrix((nr, nr))
-    a = sp.bmat([[dyn_u, dyn_z, zero], [None, eye, eye], [None, eye, -eye]], format="csc")
+    # The rows are written as (row, column, value) triplets straight from the recursion
+    # (duplicates add up), one vectorised block per lag: no sparse matrix algebra.
+    w = sp.coo_matrix(prediction.neighbours)
+    rooms = np.arange(r)
+    index = np.arange(nr)
+    z, eps = nr + index, 2 * nr + index  # columns of the temperatures and slacks
+    one = np.ones(nr)
+    # z[j] = ...; z + eps >= lower - offset; z - eps <= upper - offset
+    rows = [index, nr + index, nr + index, 2 * nr + index, 2 * nr + index]
+    cols = [z, z, eps, z, eps]
+    values = [one, one, one, one, -one]
+    for lag, (own, cross) in enumerate(
+        zip(prediction.own_gain, prediction.neighbour_gain, strict=True), start=1
+    ):
+        steps = np.arange(lag, n)[:, None] * r  # row offsets of the steps j >= lag
+        rows += [(steps + rooms).ravel(), (steps + w.row).ravel()]
+        cols += [(nr + steps - lag * r + rooms).ravel(), (nr + steps - lag * r + w.col).ravel()]
+        values += [np.tile(-own, max(n - lag, 0)), np.tile(-cross[w.row] * w.data, max(n - lag, 0))]
+    for lag, gain in enumerate(prediction.input_gain):
+        steps = np.arange(lag, n)[:, None] * r
+        rows.append((steps + rooms).ravel())
+        cols.append((steps - lag * r + rooms).ravel())
+        values.append(np.tile(-gain, max(n - lag, 0)))
+    a = sp.csc_matrix(
+        (np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(3 * nr, 3 * nr),
+    )
     offset = prediction.free_c.ravel()
     row_lower = np.concatenate(
         [np.zeros(nr), problem.lower_c.ravel() - offset, np.full(nr, -np.inf)]
