@@ -485,10 +485,13 @@ class ForestModel(DynamicsModel):
         # The columns shared by all rooms once per step, then the rooms' own: (R·N, F) with
         # row i·N + step - 1, zero-padded for rooms without neighbours.
         last, ahead = self._shared(timeline, np.arange(1, n + 1))
-        blocks = []
-        for i in range(r):
-            own = self._room_features(timeline, i)
-            blocks.append(np.concatenate([_assemble(own, last, ahead[k]) for k in range(n)]))
+        now = [np.full(n, value[0]) for value in last]
+        steps_ahead = np.array([[value[0] for value in step] for step in ahead])  # (N, 7)
+        shared = _assemble(np.zeros((n, 0)), now, list(steps_ahead.T))  # (N, 13), every room
+        blocks = [
+            np.concatenate([np.repeat(self._room_features(timeline, i), n, axis=0), shared], axis=1)
+            for i in range(r)
+        ]
         x_d = np.zeros((r * n, max(stacked.features, max(b.shape[1] for b in blocks))))
         for i, block in enumerate(blocks):
             x_d[i * n : (i + 1) * n, : block.shape[1]] = block
