@@ -178,3 +178,24 @@ def test_real_instants_match_cvxopt_without_fallback(real_instants, input_weight
             assert _relative(solution.objective, reference.objective) < OBJECTIVE_TOL
             if input_weight > 0:
                 np.testing.assert_allclose(solution.duty, reference.duty, atol=1e-4)
+
+
+@pytest.mark.parametrize("input_weight", [0.0, 1.0])
+def test_kept_matrices_and_active_set_give_the_optimum_of_a_fresh_solve(
+    real_instants, input_weight
+) -> None:
+    """Receding instants of one model reuse the condensed matrices and DAQP's workspace (the
+    linear programme of R = 0 included); every plan is still the optimum of a fresh solve."""
+    instants = real_instants[input_weight]
+    weights = MpcWeights(input_weight, 100.0)
+    n, r = instants[0][0].horizon, instants[0][0].rooms
+    kept = MpcQpSolver(n, r, weights)
+    forms = set()
+    for prediction, problem in instants:
+        solution = kept.solve(prediction, problem)
+        forms.add(id(kept._form))
+        fresh = MpcQpSolver(n, r, weights).solve(prediction, problem, warm_start=False)
+        assert solution.solver == fresh.solver == "daqp", solution.status_text
+        assert _relative(solution.objective, fresh.objective) < 1e-9
+        assert np.all((solution.duty >= 0) & (solution.duty <= 1))
+    assert len(forms) == 1  # one model, one set of condensed matrices
