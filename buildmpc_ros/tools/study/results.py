@@ -1,5 +1,5 @@
 """Typed results of the study: one fit, the summary of a model and size, the whole study; their
-CSV and JSON forms, and the fits of an earlier run that ``--resume`` reuses."""
+CSV and JSON forms, and the measured throughput of the fits."""
 
 from __future__ import annotations
 
@@ -214,6 +214,8 @@ class StudyResult:
     timing: StudyTiming
     jobs: int
     summary: Sequence[SizeSummary]
+    engine: str = ""
+    throughput: Sequence[Throughput] = ()
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -229,7 +231,9 @@ class StudyResult:
             "fits": self.timing.fits,
             "fits_run": self.timing.fits_run,
             "jobs": self.jobs,
+            "engine": self.engine,
             "summary": [entry.to_json() for entry in self.summary],
+            "throughput": [entry.to_json() for entry in self.throughput],
         }
 
 
@@ -246,50 +250,134 @@ def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
     return path
 
 
-#: Fields of ``study.json``'s ``data`` that must match for ``--resume`` to reuse fits.
-DATA_IDENTITY = (
-    "kind",
-    "start",
-    "days",
-    "seed",
-    "weather",
-    "weather_sha256",
-    "file",
-    "rows",
-    "first_row",
-)
-
-
-def previous_fits(
-    output: Path, data_info: dict[str, Any], models: Sequence[StudyModel]
-) -> tuple[dict[FitKey, FitRecord], float]:
-    """Fits of an earlier run in ``output`` that this run can reuse, and that run's total
-    wall time; ``ValueError`` when ``output`` holds a study of other data."""
-    meta, fits = output / "study.json", output / "fits.csv"
-    if not (meta.is_file() and fits.is_file()):
-        return {}, 0.0
+def earlier_wall_s(output: Path) -> float:
+    """The total wall time of the study last written to ``output`` (0 if none), s."""
     try:
-        earlier = json.loads(meta.read_text())
-        before = earlier["data"]
-        settings = earlier["models"]
-    except (json.JSONDecodeError, KeyError, TypeError) as error:
-        raise ValueError(f"--resume: cannot read {meta}: {error}") from None
-    differs = [k for k in DATA_IDENTITY if before.get(k) != data_info.get(k)]
-    if differs:
-        raise ValueError(
-            f"--resume: {output} holds a study of other data (differs in {differs}); "
-            "choose another --output"
+        earlier = json.loads((output / "study.json").read_text())
+        return float(earlier.get("wall_time_total_s", earlier.get("wall_time_s", 0.0)))
+    except (OSError, json.JSONDecodeError, AttributeError, TypeError, ValueError):
+        return 0.0
+
+
+#: Workers of the projected wall times.
+PROJECTED_WORKERS = (2, 16, 64)
+
+
+@dataclass
+class Throughput:
+    """Measured speed of one model's fits and the wall time it projects for a study.
+
+    Attributes
+    ----------
+    model : str
+    fits : int
+        Fits whose time was measured (on a worker, fit and validation).
+    mean_fit_wall_s, mean_fit_cpu_s : float
+        Their mean wall time and mean CPU time (NaN if not measured), s.
+    basis : str
+        "cpu" or "wall": the time the throughput and projection use.
+    fits_per_min_per_worker : float
+        60 over the mean fit time: fits one worker does per minute.
+    repetitions : int
+        Repetitions of the projection (the paper's 100).
+    work_s : float
+        Fit-seconds of ``repetitions`` repetitions at this run's sizes: ``repetitions`` times
+        the sum over sizes of the mean fit time, s.
+    longest_fit_s : float
+        The longest fit measured, s.
+    projected_wall_s : dict of int to float
+        Wall time of ``repetitions`` repetitions on that many workers, s: ``work_s`` over the
+        workers, but never less than the longest fit.
+    """
+
+    model: str
+    fits: int
+    mean_fit_wall_s: float
+    mean_fit_cpu_s: float
+    basis: str
+    fits_per_min_per_worker: float
+    repetitions: int
+    work_s: float
+    longest_fit_s: float
+    projected_wall_s: dict[int, float]
+
+    def to_json(self) -> dict[str, Any]:
+        return jsonable(dict(vars(self)))
+
+
+def throughput(
+    fits: Sequence[FitRecord],
+    walls_s: Sequence[float],
+    models: Sequence[StudyModel],
+    sizes: Sequence[int],
+    repetitions: int,
+    workers: Sequence[int] = PROJECTED_WORKERS,
+    cpu_s: Sequence[float] | None = None,
+) -> list[Throughput]:
+    """Per model, the throughput of its fits and the projected wall time of ``repetitions``
+    repetitions at ``sizes``, that model alone on the workers (and, for more than one model,
+    the whole study as model "all").
+
+    ``walls_s`` and ``cpu_s`` are each fit's wall and CPU time, s. With the CPU times of all of
+    a model's fits the projection uses them (a worker with a core of its own: the fair measure
+    on a machine shared with other work), otherwise the wall times.
+    """
+    cpu_s = [math.nan] * len(fits) if cpu_s is None else list(cpu_s)
+    rows = []
+    for model in models:
+        mine = [
+            (f.size_weeks, w, c)
+            for f, w, c in zip(fits, walls_s, cpu_s, strict=True)
+            if f.model == model.name and f.size_weeks in sizes and w > 0
+        ]
+        if not mine:
+            continue
+        on_cpu = all(math.isfinite(c) and c > 0 for _, _, c in mine)
+        times = {size: [c if on_cpu else w for s, w, c in mine if s == size] for size in sizes}
+        measured = [t for values in times.values() for t in values]
+        mean_s = float(np.mean(measured))
+        # A size without a measurement (none can be, with the tasks of a study): the mean.
+        per_repetition_s = sum(float(np.mean(v)) if v else mean_s for v in times.values())
+        longest_s = max(measured)
+        rows.append(
+            Throughput(
+                model=model.name,
+                fits=len(measured),
+                mean_fit_wall_s=float(np.mean([w for _, w, _ in mine])),
+                mean_fit_cpu_s=mean_s if on_cpu else math.nan,
+                basis="cpu" if on_cpu else "wall",
+                fits_per_min_per_worker=60.0 / mean_s,
+                repetitions=repetitions,
+                work_s=repetitions * per_repetition_s,
+                longest_fit_s=longest_s,
+                projected_wall_s={
+                    n: max(repetitions * per_repetition_s / n, longest_s) for n in workers
+                },
+            )
         )
-    same = {
-        m.name
-        for m in models
-        if settings.get(m.name, {}).get("family") == m.family
-        and settings.get(m.name, {}).get("hyperparameters") == m.plain_hyperparameters()
-    }
-    records = {}
-    with fits.open(newline="", encoding="utf-8") as handle:
-        for raw in csv.DictReader(handle):
-            if raw.get("model") in same:
-                record = FitRecord.from_csv_row(raw)
-                records[record.key] = record
-    return records, float(earlier.get("wall_time_total_s", earlier.get("wall_time_s", 0.0)))
+    if len(rows) > 1:
+        rows.append(_all_models(rows, workers))
+    return rows
+
+
+def _all_models(rows: Sequence[Throughput], workers: Sequence[int]) -> Throughput:
+    """The whole study: the models' fit-seconds together over the workers (model "all")."""
+    fits = sum(r.fits for r in rows)
+    on_cpu = all(r.basis == "cpu" for r in rows)
+    mean_wall_s = sum(r.fits * r.mean_fit_wall_s for r in rows) / fits
+    mean_cpu_s = sum(r.fits * r.mean_fit_cpu_s for r in rows) / fits
+    mean_s = mean_cpu_s if on_cpu else mean_wall_s
+    work_s = sum(r.work_s for r in rows)
+    longest_s = max(r.longest_fit_s for r in rows)
+    return Throughput(
+        model="all",
+        fits=fits,
+        mean_fit_wall_s=mean_wall_s,
+        mean_fit_cpu_s=mean_cpu_s if on_cpu else math.nan,
+        basis="cpu" if on_cpu else "wall",
+        fits_per_min_per_worker=60.0 / mean_s,
+        repetitions=rows[0].repetitions,
+        work_s=work_s,
+        longest_fit_s=longest_s,
+        projected_wall_s={n: max(work_s / n, longest_s) for n in workers},
+    )
