@@ -94,6 +94,27 @@ def test_sparse_and_condensed_forms_agree(input_weight: float) -> None:
         assert qp.a.nnz < 40 * horizon * rooms
 
 
+def test_lags_a_model_does_not_use_leave_no_entries_in_the_sparse_qp() -> None:
+    # A fitted block ARMAX has most lag coefficients exactly zero; they must not enter the
+    # pattern every interior-point iteration factorises, nor change the optimum.
+    rng = np.random.default_rng(8)
+    horizon, rooms = 12, 9
+    prediction, problem = random_recursion_problem(rng, horizon, rooms, lags=4, neighbours=3)
+    prediction.own_gain[1:3] = 0.0
+    prediction.neighbour_gain[1:] = 0.0
+    prediction.input_gain[2:] = 0.0
+    qp = sparse_qp(prediction, problem, problem.weights)
+    assert np.all(qp.a.data != 0.0)
+    full = random_recursion_problem(np.random.default_rng(8), horizon, rooms, lags=4, neighbours=3)
+    assert qp.a.nnz < sparse_qp(*full, full[1].weights).a.nnz
+    solution = MpcQpSolver(horizon, rooms, problem.weights, dense_max_duties=0).solve(
+        prediction, problem
+    )
+    assert solution.solver == "piqp" and solution.status == "optimal"
+    reference = solve_with_cvxopt(prediction.to_affine(), problem, problem.weights)
+    assert _relative(solution.objective, reference.objective) < OBJECTIVE_TOL
+
+
 def test_a_failed_attempt_goes_to_the_next_solver(monkeypatch) -> None:
     def stalled(qp, warm_x, time_left_s):
         return solvers._Attempt(None, "daqp: iteration limit", 1000)

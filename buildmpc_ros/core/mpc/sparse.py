@@ -137,10 +137,16 @@ def sparse_qp(prediction: RecursivePrediction, problem: MpcProblem, weights: Mpc
         rows.append((steps + rooms).ravel())
         cols.append((steps - lag * r + rooms).ravel())
         values.append(np.tile(-gain, max(n - lag, 0)))
+    values_all = np.concatenate(values)
+    # A lag a model does not use (its coefficients zero, as the fitted ARMAX of a block has
+    # for most lags) must not enter the pattern: the explicit zeros were half the non-zeros of
+    # a 96-room block and every interior-point iteration factorises that pattern.
+    kept = values_all != 0.0
     a = sp.csc_matrix(
-        (np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))),
+        (values_all[kept], (np.concatenate(rows)[kept], np.concatenate(cols)[kept])),
         shape=(3 * nr, 3 * nr),
     )
+    a.eliminate_zeros()  # duplicates that cancel
     offset = prediction.free_c.ravel()
     row_lower = np.concatenate(
         [np.zeros(nr), problem.lower_c.ravel() - offset, np.full(nr, -np.inf)]
