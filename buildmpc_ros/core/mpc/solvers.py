@@ -258,6 +258,15 @@ _SOLVERS = {"daqp": _daqp, "piqp": _piqp, "clarabel": _clarabel}
 #: Condensed form, QP (R > 0) and linear programme (R = 0) alike: DAQP reaches the optimum of
 #: the linear programme through proximal-point iterations run to ``_DAQP_ETA_PROX``.
 DENSE_CHAIN = ("daqp", "piqp", "clarabel")
+#: Sparse form: PIQP. Its time is its KKT factorisations (13-18 per solve), whose fill depends
+#: on how the rooms couple: the rooms of a 4 x 8 block (party walls and floors join all 96) fill
+#: the factor of N = 12 about 3x as densely per column as 32 uncoupled 3-room apartments of the
+#: same size. On real instants of that block (R = 1 and the R = 0 programme) nothing tried was
+#: faster at the same optimum: PIQP's other KKT solvers (condensed variants the same,
+#: ``sparse_multistage`` ~100x slower: with 4 lags the stages overlap), variables ordered by
+#: step, the neighbour mean as extra variables (~1.7x slower), Clarabel (~8x slower), OSQP with
+#: polishing (no faster, no polished optimum for R = 0), HiGHS simplex and interior point on
+#: R = 0 (no faster), and DAQP on the condensed form, kept matrices and active set (~4x slower).
 SPARSE_CHAIN = ("piqp", "clarabel")
 
 
