@@ -359,6 +359,44 @@ class MpcController:
             When ``problem`` does not have the controller's (N, R) shape or ``mode`` is
             unknown (configuration errors, not run-time faults).
         """
+        self._check_call(problem, mode)
+        r = self.rooms
+        if not mode_known:
+            return self._fallback(
+                _latest_temperature(inputs, r),
+                problem,
+                mode,
+                "mode unknown: no heat meter sample yet",
+                None,
+            )
+        if mode == MODE_OFF:
+            return self._normal(np.zeros(r), None, mode)
+
+        if inputs is None:
+            inputs = _inputs_from(history, forecast)
+        reason = self._check_inputs(now_s, inputs, forecast)
+        temperature = _latest_temperature(inputs, r)
+        if reason:
+            return self._fallback(temperature, problem, mode, reason, None)
+        solution, reason = self._predict_and_solve(history, forecast, problem)
+        if not reason:
+            reason = self._plan_fault(solution, problem)
+        if reason:
+            returned = solution if isinstance(solution, MpcSolution) else None
+            return self._fallback(temperature, problem, mode, reason, returned)
+        first = np.asarray(solution.duty, dtype=float)[0]
+        return self._normal(np.clip(first, 0.0, problem.duty_max), solution, mode)
+
+    # -- internals -----------------------------------------------------------------------
+    def _check_call(self, problem: MpcProblem, mode: int) -> None:
+        """Refuse a configuration error; forget the fallback's state when the mode changes.
+
+        Raises
+        ------
+        ValueError
+            When ``problem`` is not an :class:`MpcProblem` of shape (N, R) or ``mode`` is
+            unknown.
+        """
         n, r = self.config.horizon, self.rooms
         if not isinstance(problem, MpcProblem) or (problem.horizon, problem.rooms) != (n, r):
             raise ValueError(f"problem must be an MpcProblem of shape ({n}, {r})")
@@ -367,87 +405,52 @@ class MpcController:
         if mode != self._fallback_mode:
             self._fallback_on = None
             self._fallback_mode = mode
-        if not mode_known:
-            temperature = np.full(r, np.nan)
-            if inputs is not None and inputs.temperature_c.shape == (r,):
-                temperature = inputs.temperature_c
-            return self._fallback(
-                temperature, problem, mode, "mode unknown: no heat meter sample yet", None
-            )
-        if mode == MODE_OFF:
-            return self._normal(np.zeros(r), None, mode)
 
-        if inputs is None:
-            inputs = _inputs_from(history, forecast)
-        reason = self._check_inputs(now_s, inputs, forecast)
-        temperature = (
-            inputs.temperature_c
-            if inputs is not None and inputs.temperature_c.shape == (r,)
-            else np.full(r, np.nan)
-        )
-        if reason:
-            return self._fallback(temperature, problem, mode, reason, None)
+    def _predict_and_solve(
+        self, history: Any, forecast: Any, problem: MpcProblem
+    ) -> tuple[Any, str]:
+        """Run the predictor and the solver that fits its prediction.
 
+        Returns
+        -------
+        solution : MpcSolution or any
+            What the solver returned (None when it was not reached or raised).
+        reason : str
+            Why the step must fall back, or "" when the solver ran. Any exception of the
+            model or the solver becomes a reason: a run-time fault must not stop control.
+        """
+        n, r = self.config.horizon, self.rooms
         try:
             prediction = self.predictor(history, forecast)
         except Exception as error:  # any model fault must not stop control
-            return self._fallback(
-                temperature, problem, mode, f"predictor raised {_describe(error)}", None
-            )
-
-        solution: MpcSolution | None = None
+            return None, f"predictor raised {_describe(error)}"
         try:
             if isinstance(prediction, (AffinePrediction, RecursivePrediction)):
                 if (prediction.horizon, prediction.rooms) != (n, r):
-                    return self._fallback(
-                        temperature,
-                        problem,
-                        mode,
+                    return None, (
                         f"model does not match: prediction is (N, R) = "
-                        f"({prediction.horizon}, {prediction.rooms}), expected ({n}, {r})",
-                        None,
+                        f"({prediction.horizon}, {prediction.rooms}), expected ({n}, {r})"
                     )
-                solution = self._affine().solve(prediction, problem, warm_start=True)
-            elif callable(prediction):
-                solution = self._convex().solve(prediction, problem, warm_start=True)
-            else:
-                return self._fallback(
-                    temperature,
-                    problem,
-                    mode,
-                    f"predictor returned {type(prediction).__name__}, not a prediction",
-                    None,
-                )
+                return self._affine().solve(prediction, problem, warm_start=True), ""
+            if callable(prediction):
+                return self._convex().solve(prediction, problem, warm_start=True), ""
+            return None, f"predictor returned {type(prediction).__name__}, not a prediction"
         except Exception as error:  # any solver fault must not stop control
-            return self._fallback(
-                temperature, problem, mode, f"solver raised {_describe(error)}", None
-            )
+            return None, f"solver raised {_describe(error)}"
 
+    def _plan_fault(self, solution: Any, problem: MpcProblem) -> str:
+        """Return why the solver's plan cannot be applied, or "" when it can."""
         if not isinstance(solution, MpcSolution):
-            return self._fallback(temperature, problem, mode, "solver returned no solution", None)
+            return "solver returned no solution"
         duty = np.asarray(solution.duty, dtype=float)
-        if duty.shape != (n, r):
-            return self._fallback(
-                temperature,
-                problem,
-                mode,
-                f"solver returned a plan of shape {duty.shape}",
-                solution,
-            )
+        if duty.shape != (problem.horizon, problem.rooms):
+            return f"solver returned a plan of shape {duty.shape}"
         if not solution.usable:
-            return self._fallback(
-                temperature,
-                problem,
-                mode,
-                f"solver status {solution.status} ({solution.status_text})",
-                solution,
-            )
-        first = duty[0]
-        if not np.all(np.isfinite(first)):
-            return self._fallback(temperature, problem, mode, "solver returned NaN", solution)
-        return self._normal(np.clip(first, 0.0, problem.duty_max), solution, mode)
+            return f"solver status {solution.status} ({solution.status_text})"
+        if not np.all(np.isfinite(duty[0])):
+            return "solver returned NaN"
+        return ""
 
-    # -- internals -----------------------------------------------------------------------
     def _check_inputs(self, now_s: float, inputs: ControlInputs | None, forecast: Any) -> str:
         """Return why the inputs cannot be used, or "" when they can."""
         if inputs is None:
@@ -545,6 +548,13 @@ def _inputs_from(history: Any, forecast: Any) -> ControlInputs | None:
         )
     except (AttributeError, TypeError, ValueError):
         return None
+
+
+def _latest_temperature(inputs: ControlInputs | None, rooms: int) -> np.ndarray:
+    """The latest room temperatures (R,), °C, or NaN when the inputs do not have them."""
+    if inputs is not None and inputs.temperature_c.shape == (rooms,):
+        return inputs.temperature_c
+    return np.full(rooms, np.nan)
 
 
 def _describe(error: BaseException) -> str:
