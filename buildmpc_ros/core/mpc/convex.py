@@ -80,6 +80,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -264,6 +265,186 @@ def _plan_model(predict: Any, dtype: torch.dtype, solver: ConvexMpcSolver | None
     return _TorchPlanModel(predict, dtype, solver)
 
 
+def _half_duty(problem: MpcProblem) -> np.ndarray:
+    """Half the maximum duty in every step, (N, R): the default starting plan."""
+    return np.repeat(problem.duty_max[None, :] / 2.0, problem.horizon, axis=0)
+
+
+@dataclass(frozen=True)
+class _SlackProblem:
+    """The MPC problem over ``x = [duty (N*R), slack (N*R)]``, as SciPy's solvers see it.
+
+    The cost is ``sum(w u^2) / lambda + sum(slack)`` (the MPC cost divided by ``lambda``,
+    which keeps it well scaled for large slack weights); the comfort bounds, relaxed by the
+    slack, are the constraints.
+
+    Attributes
+    ----------
+    rooms_steps : int
+        N * R, the number of duty (and of slack) variables.
+    input_weight : (N*R,) array
+        Input weight of each duty variable (step-major, as ``duty.ravel()``).
+    slack_weight : float
+        ``lambda``, the weight of one kelvin-step of comfort violation.
+    lower, upper : (N*R,) arrays
+        Comfort bounds, °C (infinite where there is none).
+    has_lower, has_upper : (N*R,) bool arrays
+        Where the bounds are finite.
+    bounds : list of (float, float or None)
+        SciPy's box bounds: ``[0, duty_max]`` for the duty, ``[0, inf)`` for the slack.
+    """
+
+    rooms_steps: int
+    input_weight: np.ndarray
+    slack_weight: float
+    lower: np.ndarray
+    upper: np.ndarray
+    has_lower: np.ndarray
+    has_upper: np.ndarray
+    bounds: list[tuple[float, float | None]]
+
+    @classmethod
+    def build(cls, problem: MpcProblem, weights: MpcWeights) -> _SlackProblem:
+        """The slack problem of ``problem`` with resolved ``weights``."""
+        n, r = problem.horizon, problem.rooms
+        nr = n * r
+        lower = problem.lower_c.ravel()
+        upper = problem.upper_c.ravel()
+        duty_bounds = [(0.0, float(problem.duty_max[i % r])) for i in range(nr)]
+        return cls(
+            rooms_steps=nr,
+            input_weight=np.tile(weights.input_weight_per_room(r), n),
+            slack_weight=weights.slack_weight,
+            lower=lower,
+            upper=upper,
+            has_lower=np.isfinite(lower),
+            has_upper=np.isfinite(upper),
+            bounds=duty_bounds + [(0.0, None)] * nr,
+        )
+
+    def cost(self, x: np.ndarray) -> float:
+        """The cost of ``x`` (2 N R,), divided by ``lambda``."""
+        nr = self.rooms_steps
+        return float(np.dot(self.input_weight, x[:nr] ** 2) / self.slack_weight + np.sum(x[nr:]))
+
+    def cost_grad(self, x: np.ndarray) -> np.ndarray:
+        """The gradient (2 N R,) of :meth:`cost`."""
+        nr = self.rooms_steps
+        return np.concatenate([2.0 * self.input_weight * x[:nr] / self.slack_weight, np.ones(nr)])
+
+    def exact_constraints(self, model: _CachedPlanModel, x: np.ndarray) -> np.ndarray:
+        """The comfort constraints on the true prediction, >= 0 where met, K."""
+        y, eps = model.value(x), x[self.rooms_steps :]
+        return np.concatenate(
+            [(y + eps - self.lower)[self.has_lower], (self.upper + eps - y)[self.has_upper]]
+        )
+
+    def linearised_constraints(
+        self, model: _CachedPlanModel, lin_u: np.ndarray, lin_y: np.ndarray, lin_j: np.ndarray
+    ) -> list[dict[str, Any]]:
+        """SLSQP's constraints of one convex-concave subproblem.
+
+        The upper bounds ``y(u) - slack <= upper`` are convex and kept exact; the lower
+        bounds ``y(u) + slack >= lower`` are linearised at ``lin_u`` (N*R,), where the
+        prediction is ``lin_y`` (N*R,) °C with Jacobian ``lin_j`` (N*R, N*R) K per unit duty.
+        """
+        nr = self.rooms_steps
+        eye = np.eye(nr)
+        has_upper, has_lower, upper = self.has_upper, self.has_lower, self.upper
+
+        def upper_fun(x: np.ndarray) -> np.ndarray:
+            return (upper + x[nr:] - model.value(x))[has_upper]
+
+        def upper_jac(x: np.ndarray) -> np.ndarray:
+            return np.hstack([-model.value_and_jacobian(x)[1], eye])[has_upper]
+
+        constraints = []
+        if np.any(has_upper):
+            constraints.append({"type": "ineq", "fun": upper_fun, "jac": upper_jac})
+        if np.any(has_lower):
+            a_lo = np.hstack([lin_j, eye])[has_lower]
+            b_lo = (lin_y - lin_j @ lin_u - self.lower)[has_lower]
+            constraints.append(
+                {
+                    "type": "ineq",
+                    "fun": lambda x, a=a_lo, b=b_lo: a @ x + b,
+                    "jac": lambda x, a=a_lo: a,
+                }
+            )
+        return constraints
+
+
+class _CachedPlanModel:
+    """A plan model evaluated on ``x = [duty, slack]``, each result kept for its point.
+
+    SLSQP asks for values at trial points and Jacobians at accepted points, separately and
+    repeatedly at the same point: both are cached (the last point of each), and a value is
+    never computed by differentiating.
+
+    Parameters
+    ----------
+    plan_model : plan model
+        ``value(duty (N, R)) -> (N, R)`` °C and ``value_and_jacobian``.
+    horizon, rooms : int
+        N and R.
+    deadline : float or None
+        ``time.perf_counter()`` after which a new evaluation raises ``_TimeLimitError``.
+    """
+
+    def __init__(self, plan_model: Any, horizon: int, rooms: int, deadline: float | None) -> None:
+        self.plan_model = plan_model
+        self.shape = (horizon, rooms)
+        self.rooms_steps = horizon * rooms
+        self.deadline = deadline
+        self._values: dict[bytes, np.ndarray] = {}
+        self._jacobians: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+    def _check_time(self) -> None:
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            raise _TimeLimitError
+
+    def value(self, x: np.ndarray) -> np.ndarray:
+        """The prediction (N*R,) °C at the duty part of ``x``."""
+        key = x[: self.rooms_steps].tobytes()
+        if key in self._jacobians:
+            return self._jacobians[key][0]
+        if key not in self._values:
+            self._check_time()
+            self._values.clear()
+            plan = x[: self.rooms_steps].reshape(self.shape)
+            self._values[key] = _checked(self.plan_model.value(plan), self.shape).ravel()
+        return self._values[key]
+
+    def value_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The prediction (N*R,) °C and its Jacobian (N*R, N*R) K per unit duty.
+
+        Raises
+        ------
+        FloatingPointError
+            When the model returns non-finite values.
+        """
+        nr = self.rooms_steps
+        key = x[:nr].tobytes()
+        if key not in self._jacobians:
+            self._check_time()
+            y, jac = self.plan_model.value_and_jacobian(x[:nr].reshape(self.shape))
+            if not (np.all(np.isfinite(y)) and np.all(np.isfinite(jac))):
+                raise FloatingPointError("model returned non-finite values")
+            self._jacobians.clear()
+            self._jacobians[key] = (y.ravel(), jac.reshape(nr, nr))
+        return self._jacobians[key]
+
+
+@dataclass
+class _CcpOutcome:
+    """What the convex-concave procedure has found so far."""
+
+    best_duty: np.ndarray
+    status: str = STATUS_OPTIMAL
+    texts: list[str] = field(default_factory=list)
+    iterations: int = 0
+
+
 class ConvexMpcSolver:
     """Convex-concave procedure with SLSQP subproblems for ICNN models (see module docs).
 
@@ -374,7 +555,6 @@ class ConvexMpcSolver:
         initial_duty: np.ndarray | None,
     ) -> MpcSolution:
         n, r = self.horizon, self.rooms
-        nr = n * r
         plan_model = _plan_model(predict, self.dtype, self)
         if (problem.horizon, problem.rooms) != (n, r):
             raise ValueError(
@@ -382,138 +562,116 @@ class ConvexMpcSolver:
                 f"the solver for ({n}, {r})"
             )
         weights = resolve_weights(problem, self.weights)
-        lam = weights.slack_weight
-        rw = np.tile(weights.input_weight_per_room(r), n)
+        slack_problem = _SlackProblem.build(problem, weights)
         start = time.perf_counter()
         deadline = None if self.time_limit_s is None else start + self.time_limit_s
-
-        if initial_duty is not None:
-            u = np.asarray(initial_duty, dtype=float)
-            if u.shape != (n, r):
-                raise ValueError(f"initial_duty must have shape ({n}, {r}), got {u.shape}")
-        elif warm_start and self._last_duty is not None:
-            u = shift_plan(self._last_duty)
-        else:
-            u = np.repeat(problem.duty_max[None, :] / 2.0, n, axis=0)
-        u = clip_duty(u, problem)
-
-        lower = problem.lower_c.ravel()
-        upper = problem.upper_c.ravel()
-        has_lower, has_upper = np.isfinite(lower), np.isfinite(upper)
-        eye = np.eye(nr)
-        bounds = [(0.0, float(problem.duty_max[i % r])) for i in range(nr)] + [(0.0, None)] * nr
-
-        def cost(x: np.ndarray) -> float:
-            return float(np.dot(rw, x[:nr] ** 2) / lam + np.sum(x[nr:]))
-
-        def cost_grad(x: np.ndarray) -> np.ndarray:
-            return np.concatenate([2.0 * rw * x[:nr] / lam, np.ones(nr)])
-
-        # SLSQP asks for values at trial points and Jacobians at accepted points, separately
-        # and repeatedly at the same point: cache both, and never differentiate for a value.
-        values: dict[bytes, np.ndarray] = {}
-        jacobians: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-
-        def check_time() -> None:
-            if deadline is not None and time.perf_counter() > deadline:
-                raise _TimeLimitError
-
-        def value(x: np.ndarray) -> np.ndarray:
-            key = x[:nr].tobytes()
-            if key in jacobians:
-                return jacobians[key][0]
-            if key not in values:
-                check_time()
-                values.clear()
-                values[key] = _checked(plan_model.value(x[:nr].reshape(n, r)), (n, r)).ravel()
-            return values[key]
-
-        def model(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            key = x[:nr].tobytes()
-            if key not in jacobians:
-                check_time()
-                plan = x[:nr].reshape(n, r)
-                y, jac = plan_model.value_and_jacobian(plan)
-                if not (np.all(np.isfinite(y)) and np.all(np.isfinite(jac))):
-                    raise FloatingPointError("model returned non-finite values")
-                jacobians.clear()
-                jacobians[key] = (y.ravel(), jac.reshape(nr, nr))
-            return jacobians[key]
-
-        def upper_fun(x: np.ndarray) -> np.ndarray:
-            return (upper + x[nr:] - value(x))[has_upper]
-
-        def upper_jac(x: np.ndarray) -> np.ndarray:
-            return np.hstack([-model(x)[1], eye])[has_upper]
-
-        iterations = 0
-        texts: list[str] = []
-        status = STATUS_OPTIMAL
-        best_u = u
+        duty = clip_duty(self._start_plan(problem, warm_start, initial_duty), problem)
+        model = _CachedPlanModel(plan_model, n, r, deadline)
+        outcome = _CcpOutcome(best_duty=duty)
         try:
-            y0, jac0 = model(np.concatenate([u.ravel(), np.zeros(nr)]))
-            _, best_obj = evaluate_plan(u, y0.reshape(n, r), problem, weights)
-            lin_u, lin_y, lin_j = u.ravel().copy(), y0, jac0
-            converged, last_success = False, False
-            for _ in range(self.max_ccp_iter):
-                # The slack of the true prediction makes the start feasible for SLSQP.
-                slack0 = np.maximum(0.0, np.maximum(lower - lin_y, lin_y - upper))
-                constraints = []
-                if np.any(has_upper):
-                    constraints.append({"type": "ineq", "fun": upper_fun, "jac": upper_jac})
-                if np.any(has_lower):
-                    a_lo = np.hstack([lin_j, eye])[has_lower]
-                    b_lo = (lin_y - lin_j @ lin_u - lower)[has_lower]
-                    constraints.append(
-                        {
-                            "type": "ineq",
-                            "fun": lambda x, a=a_lo, b=b_lo: a @ x + b,
-                            "jac": lambda x, a=a_lo: a,
-                        }
-                    )
-                result = minimize(
-                    cost,
-                    np.concatenate([lin_u, slack0]),
-                    jac=cost_grad,
-                    method="SLSQP",
-                    bounds=bounds,
-                    constraints=constraints,
-                    options={"ftol": self.ftol, "maxiter": self.max_iter},
-                )
-                iterations += int(result.nit)
-                texts.append(str(result.message))
-                last_success = bool(result.success)
-                cand = clip_duty(result.x[:nr].reshape(n, r), problem)
-                cand_x = np.concatenate([cand.ravel(), np.zeros(nr)])
-                cand_y = value(cand_x)
-                if not np.all(np.isfinite(cand_y)):
-                    raise FloatingPointError("model returned non-finite values")
-                _, cand_obj = evaluate_plan(cand, cand_y.reshape(n, r), problem, weights)
-                if cand_obj >= best_obj:
-                    converged = True  # no descent from the current linearisation point
-                    break
-                improvement = best_obj - cand_obj
-                best_u, best_obj = cand, cand_obj
-                if improvement <= self.ccp_tol * max(1.0, abs(cand_obj)) or not np.any(has_lower):
-                    # Without lower bounds the subproblem was the exact (convex) problem.
-                    converged = True
-                    break
-                lin_u = cand.ravel().copy()
-                lin_y, lin_j = model(cand_x)
-            if not converged:
-                texts.append("convex-concave iteration limit reached")
-            if not (converged and last_success):
-                status = STATUS_INACCURATE
+            self._iterate(model, slack_problem, problem, weights, outcome)
         except _TimeLimitError:
-            status = STATUS_TIME_LIMIT
-            texts.append("time limit reached")
+            outcome.status = STATUS_TIME_LIMIT
+            outcome.texts.append("time limit reached")
         except FloatingPointError as error:
-            status = STATUS_FAILED
-            texts.append(str(error))
+            outcome.status = STATUS_FAILED
+            outcome.texts.append(str(error))
         elapsed = time.perf_counter() - start
         return self._finish(
-            plan_model, problem, weights, best_u, status, texts, iterations, elapsed
+            plan_model,
+            problem,
+            weights,
+            outcome.best_duty,
+            outcome.status,
+            outcome.texts,
+            outcome.iterations,
+            elapsed,
         )
+
+    def _start_plan(
+        self, problem: MpcProblem, warm_start: bool, initial_duty: np.ndarray | None
+    ) -> np.ndarray:
+        """The plan (N, R) the procedure starts from, before clipping to the duty bounds.
+
+        ``initial_duty`` when given, else the previous solution shifted one step (warm
+        start), else half the maximum duty.
+        """
+        n, r = self.horizon, self.rooms
+        if initial_duty is not None:
+            duty = np.asarray(initial_duty, dtype=float)
+            if duty.shape != (n, r):
+                raise ValueError(f"initial_duty must have shape ({n}, {r}), got {duty.shape}")
+            return duty
+        if warm_start and self._last_duty is not None:
+            return shift_plan(self._last_duty)
+        return _half_duty(problem)
+
+    def _iterate(
+        self,
+        model: _CachedPlanModel,
+        slack_problem: _SlackProblem,
+        problem: MpcProblem,
+        weights: MpcWeights,
+        outcome: _CcpOutcome,
+    ) -> None:
+        """Run the convex-concave procedure from ``outcome.best_duty``, updating ``outcome``.
+
+        Each iteration linearises the model at the best plan so far (the lower comfort
+        bounds, a concave constraint, become linear; the upper bounds stay exact) and solves
+        the convex subproblem with SLSQP; it stops when a subproblem's plan does not lower
+        the true cost enough.
+
+        Raises
+        ------
+        _TimeLimitError
+            When the time budget runs out during a model evaluation.
+        FloatingPointError
+            When the model returns non-finite values.
+        """
+        n, r = self.horizon, self.rooms
+        nr = n * r
+        sp = slack_problem
+        duty = outcome.best_duty
+        y0, jac0 = model.value_and_jacobian(np.concatenate([duty.ravel(), np.zeros(nr)]))
+        _, best_obj = evaluate_plan(duty, y0.reshape(n, r), problem, weights)
+        lin_u, lin_y, lin_j = duty.ravel().copy(), y0, jac0
+        converged, last_success = False, False
+        for _ in range(self.max_ccp_iter):
+            # The slack of the true prediction makes the start feasible for SLSQP.
+            slack0 = np.maximum(0.0, np.maximum(sp.lower - lin_y, lin_y - sp.upper))
+            result = minimize(
+                sp.cost,
+                np.concatenate([lin_u, slack0]),
+                jac=sp.cost_grad,
+                method="SLSQP",
+                bounds=sp.bounds,
+                constraints=sp.linearised_constraints(model, lin_u, lin_y, lin_j),
+                options={"ftol": self.ftol, "maxiter": self.max_iter},
+            )
+            outcome.iterations += int(result.nit)
+            outcome.texts.append(str(result.message))
+            last_success = bool(result.success)
+            cand = clip_duty(result.x[:nr].reshape(n, r), problem)
+            cand_x = np.concatenate([cand.ravel(), np.zeros(nr)])
+            cand_y = model.value(cand_x)
+            if not np.all(np.isfinite(cand_y)):
+                raise FloatingPointError("model returned non-finite values")
+            _, cand_obj = evaluate_plan(cand, cand_y.reshape(n, r), problem, weights)
+            if cand_obj >= best_obj:
+                converged = True  # no descent from the current linearisation point
+                break
+            improvement = best_obj - cand_obj
+            outcome.best_duty, best_obj = cand, cand_obj
+            if improvement <= self.ccp_tol * max(1.0, abs(cand_obj)) or not np.any(sp.has_lower):
+                # Without lower bounds the subproblem was the exact (convex) problem.
+                converged = True
+                break
+            lin_u = cand.ravel().copy()
+            lin_y, lin_j = model.value_and_jacobian(cand_x)
+        if not converged:
+            outcome.texts.append("convex-concave iteration limit reached")
+        if not (converged and last_success):
+            outcome.status = STATUS_INACCURATE
 
     def _finish(
         self,
@@ -587,15 +745,10 @@ def solve_with_cobyla(
         with a finite plan, ``"failed"`` when the model returns non-finite values.
     """
     n, r = problem.horizon, problem.rooms
-    nr = n * r
     weights = resolve_weights(problem, weights)
-    lam = weights.slack_weight
-    rw = np.tile(weights.input_weight_per_room(r), n)
-    lower = problem.lower_c.ravel()
-    upper = problem.upper_c.ravel()
-    has_lower, has_upper = np.isfinite(lower), np.isfinite(upper)
+    slack_problem = _SlackProblem.build(problem, weights)
     if initial_duty is None:
-        u0 = np.repeat(problem.duty_max[None, :] / 2.0, n, axis=0)
+        u0 = _half_duty(problem)
     else:
         u0 = np.asarray(initial_duty, dtype=float)
         if u0.shape != (n, r):
@@ -605,32 +758,21 @@ def solve_with_cobyla(
     plan_model = _plan_model(predict, dtype, None)
     y0 = _checked(plan_model.value(u0), (n, r))
     slack0, _ = evaluate_plan(u0, y0, problem, weights)
-    cache: dict[bytes, np.ndarray] = {}
-
-    def model(x: np.ndarray) -> np.ndarray:
-        key = x[:nr].tobytes()
-        if key not in cache:
-            cache.clear()
-            cache[key] = _checked(plan_model.value(x[:nr].reshape(n, r)), (n, r)).ravel()
-        return cache[key]
-
-    def constraints(x: np.ndarray) -> np.ndarray:
-        y, eps = model(x), x[nr:]
-        return np.concatenate([(y + eps - lower)[has_lower], (upper + eps - y)[has_upper]])
-
-    bounds = [(0.0, float(problem.duty_max[i % r])) for i in range(nr)] + [(0.0, None)] * nr
+    model = _CachedPlanModel(plan_model, n, r, None)
     status = STATUS_OPTIMAL
     try:
         with _one_blas_thread():
             result = minimize(
-                lambda x: float(np.dot(rw, x[:nr] ** 2) / lam + np.sum(x[nr:])),
+                slack_problem.cost,
                 np.concatenate([u0.ravel(), slack0.ravel()]),
                 method="COBYLA",
-                bounds=bounds,
-                constraints=[{"type": "ineq", "fun": constraints}],
+                bounds=slack_problem.bounds,
+                constraints=[
+                    {"type": "ineq", "fun": lambda x: slack_problem.exact_constraints(model, x)}
+                ],
                 options={"tol": tol, "maxiter": max_iter, "rhobeg": rhobeg},
             )
-        duty = clip_duty(result.x[:nr].reshape(n, r), problem)
+        duty = clip_duty(result.x[: n * r].reshape(n, r), problem)
         text = str(result.message)
         iterations = int(getattr(result, "nfev", 0))
         if not result.success:
