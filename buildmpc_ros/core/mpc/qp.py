@@ -56,6 +56,7 @@ can happen with slacks and bounded duties), non-convex, interrupted, unsolved ->
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 import osqp
@@ -95,6 +96,33 @@ _NO_RETRY_OSQP = (
 _POLISH_TEXT = {0: "not performed", 2: "not needed", -1: "unsuccessful", -2: "linear system error"}
 # No time limit: OSQP's own default.
 _NO_TIME_LIMIT_S = 1e10
+
+
+def _constraint_bounds(problem: MpcProblem, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """OSQP's bounds ``l <= A x <= u`` on the four row blocks of ``A`` (4 N R each).
+
+    The blocks are the lower comfort bounds and the upper comfort bounds on the predicted
+    temperature minus its free response ``offset`` (N*R,) °C, then the duty box
+    ``[0, duty_max]`` and the slack's ``[0, inf)``.
+    """
+    nr = problem.horizon * problem.rooms
+    lower = np.concatenate(
+        [
+            (problem.lower_c.ravel() - offset),
+            np.full(nr, -np.inf),
+            np.zeros(nr),
+            np.zeros(nr),
+        ]
+    )
+    upper = np.concatenate(
+        [
+            np.full(nr, np.inf),
+            (problem.upper_c.ravel() - offset),
+            np.tile(problem.duty_max, problem.horizon),
+            np.full(nr, np.inf),
+        ]
+    )
+    return lower, upper
 
 
 def shift_plan(values: np.ndarray, steps: int = 1) -> np.ndarray:
@@ -243,8 +271,56 @@ class AffineMpcSolver:
             Duties clipped into ``[0, duty_max]``; temperatures, slack and objective computed
             from the prediction for those duties (so always consistent and feasible).
         """
+        gain, offset = self._checked_prediction(prediction, problem)
+        weights = resolve_weights(problem, self.weights)
+        lower, upper = _constraint_bounds(problem, offset)
+        q = np.concatenate([np.zeros(self._nr), np.ones(self._nr)])
+        a_data = self._a_data(gain)
+
+        start = time.perf_counter()
+        self._load(weights, q, lower, upper, a_data)
+        result, iterations = self._run(warm_start and self._last_x is not None, start)
+        elapsed = time.perf_counter() - start
+        status, text = self._status(result.info)
+        x = np.asarray(result.x, dtype=float)
+        if x.shape != (2 * self._nr,) or not np.all(np.isfinite(x)):
+            status = STATUS_FAILED
+        plan = None
+        if status in USABLE_STATUSES:
+            self._last_x = x.copy()
+            self._last_y = np.asarray(result.y, dtype=float).copy()
+            plan = x[: self._nr]
+        else:
+            self.reset()
+        return plan_solution(
+            plan,
+            prediction.temperatures,
+            problem,
+            weights,
+            status=status,
+            status_text=text,
+            iterations=iterations,
+            solve_time_s=elapsed,
+            solver=self.solver_name,
+        )
+
+    @property
+    def _nr(self) -> int:
+        """N * R, the number of duty (and of slack) variables."""
+        return self.horizon * self.rooms
+
+    def _checked_prediction(
+        self, prediction: AffinePrediction, problem: MpcProblem
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The gain (N*R, N*R) °C per unit duty and offset (N*R,) °C, checked.
+
+        Raises
+        ------
+        ValueError
+            When the prediction or the problem is not of the solver's (N, R) shape, or the
+            prediction is non-finite or not causal.
+        """
         n, r = self.horizon, self.rooms
-        nr = n * r
         if (prediction.horizon, prediction.rooms) != (n, r):
             raise ValueError(
                 f"prediction is for (N, R) = ({prediction.horizon}, {prediction.rooms}), "
@@ -255,38 +331,31 @@ class AffineMpcSolver:
                 f"problem is for (N, R) = ({problem.horizon}, {problem.rooms}), "
                 f"the solver for ({n}, {r})"
             )
-        gain = prediction.gain_c.reshape(nr, nr)
+        gain = prediction.gain_c.reshape(n * r, n * r)
         offset = prediction.offset_c.ravel()
         if not (np.all(np.isfinite(gain)) and np.all(np.isfinite(offset))):
             raise ValueError("prediction contains non-finite values")
         if np.any(gain[self._noncausal] != 0):
             raise ValueError("prediction is not causal: gain_c[k, :, j, :] != 0 for some j > k")
-        weights = resolve_weights(problem, self.weights)
+        return gain, offset
 
-        lower = np.concatenate(
-            [
-                (problem.lower_c.ravel() - offset),
-                np.full(nr, -np.inf),
-                np.zeros(nr),
-                np.zeros(nr),
-            ]
-        )
-        upper = np.concatenate(
-            [
-                np.full(nr, np.inf),
-                (problem.upper_c.ravel() - offset),
-                np.tile(problem.duty_max, n),
-                np.full(nr, np.inf),
-            ]
-        )
-        q = np.concatenate([np.zeros(nr), np.ones(nr)])
-        a_data = self._a_data(gain)
+    def _load(
+        self,
+        weights: MpcWeights,
+        q: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        a_data: np.ndarray,
+    ) -> None:
+        """Set OSQP up on the first solve; later only update the data that changes.
 
-        start = time.perf_counter()
+        The sparsity pattern of ``P`` and ``A`` is the same for every step, so one OSQP
+        workspace (and its factorisation pattern) serves all of them.
+        """
         if self._osqp is None:
             p, px = self._p_matrix(weights)
             a = sp.csc_matrix(
-                (a_data, self._a_indices, self._a_indptr), shape=(self._n_rows, 2 * nr)
+                (a_data, self._a_indices, self._a_indptr), shape=(self._n_rows, 2 * self._nr)
             )
             self._osqp = osqp.OSQP()
             self._osqp.setup(p, q, a, lower, upper, **self.settings)
@@ -299,7 +368,23 @@ class AffineMpcSolver:
                 self._p_weights = px
             self._osqp.update(**kwargs)
 
-        warm = warm_start and self._last_x is not None
+    def _run(self, warm: bool, start: float) -> tuple[Any, int]:
+        """Solve from the shifted previous solution (``warm``) or from zero.
+
+        Parameters
+        ----------
+        warm : bool
+            Start from the previous primal and dual solution shifted one step.
+        start : float
+            ``time.perf_counter()`` when the solve began (the time limit counts from it).
+
+        Returns
+        -------
+        result : OSQP result
+        iterations : int
+            ADMM iterations, of both attempts when the warm one was retried cold.
+        """
+        n, r = self.horizon, self.rooms
         if warm:
             x0 = np.concatenate(
                 [shift_plan(block.reshape(n, r)).ravel() for block in np.split(self._last_x, 2)]
@@ -309,7 +394,7 @@ class AffineMpcSolver:
             )
             self._osqp.warm_start(x=x0, y=y0)
         else:
-            self._osqp.warm_start(x=np.zeros(2 * nr), y=np.zeros(self._n_rows))
+            self._osqp.warm_start(x=np.zeros(2 * self._nr), y=np.zeros(self._n_rows))
         budget = self.settings["max_iter"]
         if warm:
             self._osqp.update_settings(max_iter=min(budget, _WARM_MAX_ITER))
@@ -324,35 +409,17 @@ class AffineMpcSolver:
             remaining_s = self.settings["time_limit"] - (time.perf_counter() - start)
             if remaining_s > 0:
                 self._osqp.update_settings(time_limit=remaining_s)
-                self._osqp.warm_start(x=np.zeros(2 * nr), y=np.zeros(self._n_rows))
+                self._osqp.warm_start(x=np.zeros(2 * self._nr), y=np.zeros(self._n_rows))
                 result = self._osqp.solve(raise_error=False)
                 iterations += int(result.info.iter)
                 self._osqp.update_settings(time_limit=self.settings["time_limit"])
-        elapsed = time.perf_counter() - start
-        info = result.info
+        return result, iterations
+
+    def _status(self, info: Any) -> tuple[str, str]:
+        """The solution status and its text (with the polishing outcome) from OSQP's info."""
         status = _STATUS_MAP.get(info.status_val, STATUS_FAILED)
         text = str(info.status)
         polish = int(getattr(info, "status_polish", 0))
         if self.settings["polishing"] and polish != 1:
             text += f" (polish: {_POLISH_TEXT.get(polish, str(polish))})"
-        x = np.asarray(result.x, dtype=float)
-        if x.shape != (2 * nr,) or not np.all(np.isfinite(x)):
-            status = STATUS_FAILED
-        plan = None
-        if status in USABLE_STATUSES:
-            self._last_x = x.copy()
-            self._last_y = np.asarray(result.y, dtype=float).copy()
-            plan = x[:nr]
-        else:
-            self.reset()
-        return plan_solution(
-            plan,
-            prediction.temperatures,
-            problem,
-            weights,
-            status=status,
-            status_text=text,
-            iterations=iterations,
-            solve_time_s=elapsed,
-            solver=self.solver_name,
-        )
+        return status, text
