@@ -13,6 +13,7 @@ are a stronger check than one formulation solved twice.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -69,20 +70,103 @@ def solve_with_cvxopt(
 
     n, r = _check(prediction, problem)
     weights = resolve_weights(problem, weights)
+    qp = _reference_qp(prediction, problem, weights)
+    options = dict(REFERENCE_TOLERANCES if tolerances is None else tolerances)
+    options["show_progress"] = False
+    start = time.perf_counter()
+    result = solvers.qp(
+        cvxopt.matrix(qp.p),
+        cvxopt.matrix(qp.q),
+        cvxopt.matrix(qp.g),
+        cvxopt.matrix(qp.h),
+        cvxopt.matrix(qp.a),
+        cvxopt.matrix(qp.b),
+        kktsolver=KKT_SOLVER,
+        options=options,
+    )
+    elapsed = time.perf_counter() - start
+    text = str(result["status"])
+    nx = qp.q.size
+    x = np.asarray(result["x"]).ravel() if result["x"] is not None else np.full(nx, np.nan)
+    if text == "optimal":
+        status = STATUS_OPTIMAL
+    elif np.all(np.isfinite(x)):
+        status = STATUS_INACCURATE
+    else:
+        status = STATUS_FAILED
+    if status != STATUS_FAILED:
+        duty = clip_duty(x[: n * r].reshape(n, r), problem)
+    else:
+        duty = np.zeros((n, r))
+    temperature = prediction.temperatures(duty)
+    slack, objective = evaluate_plan(duty, temperature, problem, weights)
+    return MpcSolution(
+        duty=duty,
+        temperature_c=temperature,
+        slack_k=slack,
+        objective=objective if status != STATUS_FAILED else float("nan"),
+        status=status,
+        status_text=text,
+        iterations=int(result.get("iterations", 0)),
+        solve_time_s=elapsed,
+        solver="cvxopt",
+    )
+
+
+@dataclass(frozen=True)
+class _ReferenceQp:
+    """``minimize x'Px/2 + q'x  subject to  G x <= h,  A x = b``, dense.
+
+    The variables are ``x = [u (N*R), z (N*R), eps (N*R)]``: duties, temperature deviations
+    ``z = y - offset_c`` (K) and slacks (K), each row-major in (step k, room i).
+    """
+
+    p: np.ndarray  # (3NR, 3NR)
+    q: np.ndarray  # (3NR,)
+    g: np.ndarray  # (rows, 3NR)
+    h: np.ndarray  # (rows,)
+    a: np.ndarray  # (NR, 3NR)
+    b: np.ndarray  # (NR,)
+
+
+def _reference_qp(
+    prediction: AffinePrediction, problem: MpcProblem, weights: MpcWeights
+) -> _ReferenceQp:
+    """The reference formulation of one MPC step (``weights`` already resolved)."""
+    n, r = prediction.horizon, prediction.rooms
     nr = n * r
-    g = prediction.gain_c.reshape(nr, nr)
     lam = weights.slack_weight
     rw = np.tile(weights.input_weight_per_room(r), n)
-
-    # Variables x = [u (nr), z (nr), eps (nr)], z = y - offset (K), row-major (k, i). The cost
-    # is divided by lambda, as in qp.py: CVXOPT's absolute tolerance then means the same.
+    # The cost is divided by lambda, as in qp.py: CVXOPT's absolute tolerance then means the
+    # same.
     nx = 3 * nr
     iu, iz, ie = slice(0, nr), slice(nr, 2 * nr), slice(2 * nr, 3 * nr)
     p = np.zeros((nx, nx))
     p[iu, iu] = np.diag(2.0 * rw / lam)
     q = np.zeros(nx)
     q[ie] = 1.0
+    gm, h = _inequalities(prediction, problem)
+    # z - G u = 0
+    a = np.zeros((nr, nx))
+    a[:, iz], a[:, iu] = np.eye(nr), -prediction.gain_c.reshape(nr, nr)
+    return _ReferenceQp(p=p, q=q, g=gm, h=h, a=a, b=np.zeros(nr))
 
+
+def _inequalities(
+    prediction: AffinePrediction, problem: MpcProblem
+) -> tuple[np.ndarray, np.ndarray]:
+    """``G x <= h`` of the reference formulation: relaxed comfort bounds, duty box, slack >= 0.
+
+    Returns
+    -------
+    g : (rows, 3 N R) array
+    h : (rows,) array
+        Rows only for the finite comfort bounds.
+    """
+    n, r = prediction.horizon, prediction.rooms
+    nr = n * r
+    nx = 3 * nr
+    iu, iz, ie = slice(0, nr), slice(nr, 2 * nr), slice(2 * nr, 3 * nr)
     eye = np.eye(nr)
     rows, rhs = [], []
     lower = (problem.lower_c - prediction.offset_c).ravel()
@@ -111,48 +195,7 @@ def solve_with_cvxopt(
     block[:, ie] = -eye
     rows.append(block)
     rhs.append(np.zeros(nr))
-    gm, h = np.vstack(rows), np.concatenate(rhs)
-    # z - G u = 0
-    a = np.zeros((nr, nx))
-    a[:, iz], a[:, iu] = eye, -g
-    b = np.zeros(nr)
-
-    options = dict(REFERENCE_TOLERANCES if tolerances is None else tolerances)
-    options["show_progress"] = False
-    start = time.perf_counter()
-    result = solvers.qp(
-        cvxopt.matrix(p),
-        cvxopt.matrix(q),
-        cvxopt.matrix(gm),
-        cvxopt.matrix(h),
-        cvxopt.matrix(a),
-        cvxopt.matrix(b),
-        kktsolver=KKT_SOLVER,
-        options=options,
-    )
-    elapsed = time.perf_counter() - start
-    text = str(result["status"])
-    x = np.asarray(result["x"]).ravel() if result["x"] is not None else np.full(nx, np.nan)
-    if text == "optimal":
-        status = STATUS_OPTIMAL
-    elif np.all(np.isfinite(x)):
-        status = STATUS_INACCURATE
-    else:
-        status = STATUS_FAILED
-    duty = clip_duty(x[iu].reshape(n, r), problem) if status != STATUS_FAILED else np.zeros((n, r))
-    temperature = prediction.temperatures(duty)
-    slack, objective = evaluate_plan(duty, temperature, problem, weights)
-    return MpcSolution(
-        duty=duty,
-        temperature_c=temperature,
-        slack_k=slack,
-        objective=objective if status != STATUS_FAILED else float("nan"),
-        status=status,
-        status_text=text,
-        iterations=int(result.get("iterations", 0)),
-        solve_time_s=elapsed,
-        solver="cvxopt",
-    )
+    return np.vstack(rows), np.concatenate(rhs)
 
 
 def _check(prediction: AffinePrediction, problem: MpcProblem) -> tuple[int, int]:
@@ -205,57 +248,114 @@ def synthetic_prediction(
     n, r = int(horizon), int(rooms)
     dt_h = step_s / 3600.0
     heating = mode == MODE_HEATING
-    # Rates in K/h; time constants in h.
-    panel_rate = rng.uniform(1.5, 3.0, r) * (1.0 if heating else -0.8)
-    tau_panel = rng.uniform(1.5, 3.0, r)  # panel <- air
-    tau_air = rng.uniform(1.5, 3.0, r)  # air <- panel
-    tau_amb = rng.uniform(20.0, 60.0, r)
-    tau_nb = rng.uniform(10.0, 30.0, (r, r))
-    tau_nb = (tau_nb + tau_nb.T) / 2.0
-    solar_gain = rng.uniform(0.2, 1.0, r)  # K/h at 1000 W/m2
-    if dt_h / np.min(tau_panel) > 0.5 or dt_h / np.min(tau_air) > 0.5:
+    network = _SyntheticNetwork.draw(rng, r, heating)
+    if dt_h / np.min(network.tau_panel_h) > 0.5 or dt_h / np.min(network.tau_air_h) > 0.5:
         raise ValueError(f"step_s {step_s} too long for the synthetic network")
     mean_amb = rng.uniform(-5.0, 8.0) if heating else rng.uniform(24.0, 30.0)
     drawn_hour = rng.uniform(0, 24)
     hours = np.arange(n) * dt_h + (drawn_hour if start_hour is None else start_hour)
     ambient = mean_amb + 5.0 * np.sin(2 * np.pi * (hours - 9.0) / 24.0)
     ghi = np.clip(800.0 * np.sin(2 * np.pi * (hours - 6.0) / 24.0), 0.0, None)
-
-    # State x = [air (r), panel (r)]; x' = A x + B u + e_k.
-    a = np.zeros((2 * r, 2 * r))
-    for i in range(r):
-        a[i, i] = 1.0 - dt_h * (1 / tau_air[i] + 1 / tau_amb[i])
-        a[i, r + i] = dt_h / tau_air[i]
-        for j in range(r):
-            if j != i:
-                a[i, i] -= dt_h / tau_nb[i, j]
-                a[i, j] = dt_h / tau_nb[i, j]
-        a[r + i, r + i] = 1.0 - dt_h / tau_panel[i]
-        a[r + i, i] = dt_h / tau_panel[i]
-    b = np.zeros((2 * r, r))
-    # Most of the panel's heat reaches the air after a delay; a part acts within the step.
-    b[r + np.arange(r), np.arange(r)] = 0.8 * dt_h * panel_rate
-    b[np.arange(r), np.arange(r)] = 0.2 * dt_h * panel_rate * dt_h / tau_air
+    a, b = network.state_space(dt_h)
     e = np.zeros((n, 2 * r))
-    e[:, :r] = dt_h * (ambient[:, None] / tau_amb[None, :] + solar_gain * ghi[:, None] / 1000.0)
+    e[:, :r] = dt_h * (
+        ambient[:, None] / network.tau_amb_h[None, :] + network.solar_gain * ghi[:, None] / 1000.0
+    )
 
     if start_c is None:
         start_c = (21.5 if heating else 24.5) + rng.uniform(-1.0, 1.0, r)
     x0 = np.zeros(2 * r)
     x0[:r] = start_c
     x0[r:] = x0[:r] + rng.uniform(0.0, 2.0, r) * (1.0 if heating else -1.0)
+    return AffinePrediction(
+        offset_c=_free_response(a, e, x0, r), gain_c=_impulse_responses(a, b, n, r)
+    )
 
-    offset = np.zeros((n, r))
+
+@dataclass(frozen=True)
+class _SyntheticNetwork:
+    """The drawn parameters of :func:`synthetic_prediction`'s thermal network (R rooms).
+
+    Attributes
+    ----------
+    panel_rate_k_h : (R,) array
+        Panel temperature rate at full duty, K/h (negative when cooling).
+    tau_panel_h, tau_air_h, tau_amb_h : (R,) arrays
+        Time constants of panel <- air, air <- panel and air <- ambient, h.
+    tau_nb_h : (R, R) array
+        Symmetric time constants between rooms, h.
+    solar_gain : (R,) array
+        Air temperature rate at 1000 W/m2, K/h.
+    """
+
+    panel_rate_k_h: np.ndarray
+    tau_panel_h: np.ndarray
+    tau_air_h: np.ndarray
+    tau_amb_h: np.ndarray
+    tau_nb_h: np.ndarray
+    solar_gain: np.ndarray
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator, rooms: int, heating: bool) -> _SyntheticNetwork:
+        """Draw a network (the order of the draws fixes what a seed gives)."""
+        r = rooms
+        panel_rate = rng.uniform(1.5, 3.0, r) * (1.0 if heating else -0.8)
+        tau_panel = rng.uniform(1.5, 3.0, r)
+        tau_air = rng.uniform(1.5, 3.0, r)
+        tau_amb = rng.uniform(20.0, 60.0, r)
+        tau_nb = rng.uniform(10.0, 30.0, (r, r))
+        tau_nb = (tau_nb + tau_nb.T) / 2.0
+        solar_gain = rng.uniform(0.2, 1.0, r)
+        return cls(panel_rate, tau_panel, tau_air, tau_amb, tau_nb, solar_gain)
+
+    def state_space(self, dt_h: float) -> tuple[np.ndarray, np.ndarray]:
+        """The discrete model ``x' = A x + B u (+ e_k)`` of state ``x = [air (R), panel (R)]``.
+
+        Returns
+        -------
+        a : (2R, 2R) array
+        b : (2R, R) array
+            K per unit duty over one step of ``dt_h`` hours.
+        """
+        tau_air, tau_amb, tau_nb = self.tau_air_h, self.tau_amb_h, self.tau_nb_h
+        tau_panel, panel_rate = self.tau_panel_h, self.panel_rate_k_h
+        r = tau_air.size
+        a = np.zeros((2 * r, 2 * r))
+        for i in range(r):
+            a[i, i] = 1.0 - dt_h * (1 / tau_air[i] + 1 / tau_amb[i])
+            a[i, r + i] = dt_h / tau_air[i]
+            for j in range(r):
+                if j != i:
+                    a[i, i] -= dt_h / tau_nb[i, j]
+                    a[i, j] = dt_h / tau_nb[i, j]
+            a[r + i, r + i] = 1.0 - dt_h / tau_panel[i]
+            a[r + i, i] = dt_h / tau_panel[i]
+        b = np.zeros((2 * r, r))
+        # Most of the panel's heat reaches the air after a delay; a part acts within the step.
+        b[r + np.arange(r), np.arange(r)] = 0.8 * dt_h * panel_rate
+        b[np.arange(r), np.arange(r)] = 0.2 * dt_h * panel_rate * dt_h / tau_air
+        return a, b
+
+
+def _free_response(a: np.ndarray, e: np.ndarray, x0: np.ndarray, rooms: int) -> np.ndarray:
+    """Air temperatures (N, R) °C from ``x0`` with zero duty, under the drives ``e`` (N, 2R)."""
+    offset = np.zeros((e.shape[0], rooms))
     x = x0.copy()
-    for k in range(n):
+    for k in range(e.shape[0]):
         x = a @ x + e[k]
-        offset[k] = x[:r]
+        offset[k] = x[:rooms]
+    return offset
+
+
+def _impulse_responses(a: np.ndarray, b: np.ndarray, horizon: int, rooms: int) -> np.ndarray:
+    """Gains (N, R, N, R), K per unit duty: air temperature at step k per duty in step j."""
+    n, r = horizon, rooms
     gain = np.zeros((n, r, n, r))
-    # Impulse responses: the response at step k to a unit duty in step j depends on k - j.
+    # The response at step k to a unit duty in step j depends on k - j only.
     for m in range(r):
         x = b[:, m].copy()
         for lag in range(n):
             for j in range(n - lag):
                 gain[j + lag, :, j, m] = x[:r]
             x = a @ x
-    return AffinePrediction(offset_c=offset, gain_c=gain)
+    return gain
