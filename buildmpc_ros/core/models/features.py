@@ -609,41 +609,103 @@ def data_timelines(
     Timeline with ``future_input`` and ``future_temperature_c``. NaN in the data stays NaN.
     """
     starts = np.asarray(starts, dtype=np.int64)
-    if starts.ndim != 1:
-        raise ValueError("starts must be 1-D")
-    k = len(data)
-    backward, forward = run_lengths(data.time_s, data.step_s)
-    if starts.size and (starts.min() < 0 or starts.max() >= k):
-        raise ValueError(f"starts must be row indices in [0, {k})")
-    if np.any(backward[starts] < past):
-        raise ValueError(f"every start needs {past} consecutive rows before it")
-    if not partial and np.any(forward[starts] < horizon):
-        raise ValueError(f"every start needs {horizon} consecutive rows after it")
+    rows = _WindowRows.cut(data, starts, past, horizon, partial)
+    masked = rows.masked
+    temperature = data.temperature_c[starts[:, None] + np.arange(-past, 1)[None]]
+    row_i_vert = vertical_irradiance_at(data.time_s - 0.5 * data.step_s, data.ghi_w_m2, site)
+    past_input, future_input = _encoded_inputs(data, rows, temperature, encoder)
+    t_now = temperature[:, -1]
+    with np.errstate(invalid="ignore"):
+        gain = encoder.gain(data.mode[starts], data.supply_c[starts], t_now)
+    weights, has = neighbour_matrix(data.room_names, neighbours)
+    return Timeline(
+        t0_s=data.time_s[starts].astype(float),
+        temperature_c=temperature,
+        ambient_c=masked(data.ambient_c, rows.end_rows),
+        ghi_w_m2=masked(data.ghi_w_m2, rows.end_rows),
+        i_vert_w_m2=masked(row_i_vert, rows.end_rows),
+        mid_s=data.time_s[starts][:, None] + (rows.offsets[None] + 0.5) * data.step_s,
+        past_input=past_input,
+        future_gain=gain,
+        future_input=future_input,
+        future_temperature_c=masked(data.temperature_c, rows.end_rows)[:, past:],
+        neighbour_weights=weights,
+        has_neighbours=has,
+        site=site,
+    )
 
-    offsets = np.arange(-past, horizon)
-    act_rows = starts[:, None] + offsets[None]  # row where step s starts
-    valid_step = offsets[None] < forward[starts][:, None]  # step ends inside the run
-    act = np.clip(act_rows, 0, k - 1)
-    end = np.clip(act_rows + 1, 0, k - 1)
 
-    def masked(array: np.ndarray, rows: np.ndarray) -> np.ndarray:
+@dataclass(frozen=True)
+class _WindowRows:
+    """The data rows of B windows' steps ``-past..horizon-1`` (S = past + horizon of them).
+
+    Attributes
+    ----------
+    past : int
+    offsets : (S,) int array
+        Step numbers ``-past..horizon-1`` relative to "now".
+    start_rows : (B, S) int array
+        Row where each step starts (clipped into the data).
+    end_rows : (B, S) int array
+        Row after it, which holds the step's means (clipped into the data).
+    valid_step : (B, S) bool array
+        The step ends inside the window's run of consecutive rows.
+    """
+
+    past: int
+    offsets: np.ndarray
+    start_rows: np.ndarray
+    end_rows: np.ndarray
+    valid_step: np.ndarray
+
+    @classmethod
+    def cut(
+        cls, data: Dataset, starts: np.ndarray, past: int, horizon: int, partial: bool
+    ) -> _WindowRows:
+        """Check the starts (B,) against the data's runs and cut their windows' rows."""
+        if starts.ndim != 1:
+            raise ValueError("starts must be 1-D")
+        k = len(data)
+        backward, forward = run_lengths(data.time_s, data.step_s)
+        if starts.size and (starts.min() < 0 or starts.max() >= k):
+            raise ValueError(f"starts must be row indices in [0, {k})")
+        if np.any(backward[starts] < past):
+            raise ValueError(f"every start needs {past} consecutive rows before it")
+        if not partial and np.any(forward[starts] < horizon):
+            raise ValueError(f"every start needs {horizon} consecutive rows after it")
+        offsets = np.arange(-past, horizon)
+        act_rows = starts[:, None] + offsets[None]  # row where step s starts
+        return cls(
+            past=past,
+            offsets=offsets,
+            start_rows=np.clip(act_rows, 0, k - 1),
+            end_rows=np.clip(act_rows + 1, 0, k - 1),
+            valid_step=offsets[None] < forward[starts][:, None],  # step ends inside the run
+        )
+
+    def masked(self, array: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """``array[rows]`` as float, NaN in the steps beyond the window's run."""
         out = array[rows].astype(float)
-        mask = valid_step if out.ndim == 2 else valid_step[..., None]
+        mask = self.valid_step if out.ndim == 2 else self.valid_step[..., None]
         return np.where(mask, out, np.nan)
 
-    temperature = data.temperature_c[starts[:, None] + np.arange(-past, 1)[None]]
-    ambient = masked(data.ambient_c, end)
-    ghi = masked(data.ghi_w_m2, end)
-    mid = data.time_s[starts][:, None] + (offsets[None] + 0.5) * data.step_s
-    row_i_vert = vertical_irradiance_at(data.time_s - 0.5 * data.step_s, data.ghi_w_m2, site)
-    i_vert = masked(row_i_vert, end)
-    tbar_past = temperature[:, :past]
+
+def _encoded_inputs(
+    data: Dataset, rows: _WindowRows, temperature: np.ndarray, encoder: ActuatorEncoder
+) -> tuple[np.ndarray, np.ndarray]:
+    """The actuator inputs of the past (B, P, R) and of the horizon (B, N, R) steps.
+
+    ``temperature`` (B, P + 1, R) °C are the windows' room temperatures up to now; the
+    horizon's inputs are encoded at the temperature of now, and are NaN beyond the run.
+    """
+    past = rows.past
+    act = rows.start_rows
     past_input = encoder.encode(
         data.energy_j[act[:, :past]],
         data.duty[act[:, :past]],
         data.supply_c[act[:, :past]],
         data.mode[act[:, :past]],
-        tbar_past,
+        temperature[:, :past],
     )
     fut = act[:, past:]
     t_now = temperature[:, -1]
@@ -652,25 +714,7 @@ def data_timelines(
         data.duty[fut],
         data.supply_c[fut],
         data.mode[fut],
-        np.broadcast_to(t_now[:, None, :], (starts.size, horizon, data.temperature_c.shape[1])),
+        np.broadcast_to(t_now[:, None, :], (*fut.shape, data.temperature_c.shape[1])),
     )
-    future_input = np.where(valid_step[:, past:, None], future_input, np.nan)
-    future_temperature = masked(data.temperature_c, end)[:, past:]
-    with np.errstate(invalid="ignore"):
-        gain = encoder.gain(data.mode[starts], data.supply_c[starts], t_now)
-    weights, has = neighbour_matrix(data.room_names, neighbours)
-    return Timeline(
-        t0_s=data.time_s[starts].astype(float),
-        temperature_c=temperature,
-        ambient_c=ambient,
-        ghi_w_m2=ghi,
-        i_vert_w_m2=i_vert,
-        mid_s=mid,
-        past_input=past_input,
-        future_gain=gain,
-        future_input=future_input,
-        future_temperature_c=future_temperature,
-        neighbour_weights=weights,
-        has_neighbours=has,
-        site=site,
-    )
+    future_input = np.where(rows.valid_step[:, past:, None], future_input, np.nan)
+    return past_input, future_input
