@@ -269,26 +269,17 @@ class ArmaxModel(DynamicsModel):
             rmse[room] = float(np.sqrt(np.mean((x @ coefficients - y) ** 2)))
             sums[room] = float(coefficients[ar[used]].sum())
         self.theta = theta
-        self._fitted = True
-        elapsed = time.perf_counter() - start
-        self.training = self._training_info(data, elapsed)
+        elapsed = self._mark_fitted(data, start)
         dof = self.dof_per_room
-        return FitReport(
-            family=self.family,
-            rows_total=len(data),
-            rows_used=rows_used,
-            dof=int(sum(dof.values())),
-            fit_time_s=elapsed,
-            train_rmse_c=rmse,
-            details={
-                "dof_per_room": dof,
-                "fit_method": self.fit_method,
-                "stable": self.stable,
-                "ar_coefficient_sum": sums,
-                "spectral_radius": self.spectral_radius(),
-                "p_open_w": self._p_open_report if self.encoder.kind == "energy" else {},
-            },
-        )
+        details = {
+            "dof_per_room": dof,
+            "fit_method": self.fit_method,
+            "stable": self.stable,
+            "ar_coefficient_sum": sums,
+            "spectral_radius": self.spectral_radius(),
+            "p_open_w": self._p_open_report if self.encoder.kind == "energy" else {},
+        }
+        return self._fit_report(data, elapsed, rows_used, rmse, dof, details)
 
     def _solve(self, x: np.ndarray, y: np.ndarray, ar: np.ndarray) -> np.ndarray:
         if self.fit_method == "nnls":

@@ -20,6 +20,7 @@ whatever input the model was identified with.
 from __future__ import annotations
 
 import math
+import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -32,6 +33,7 @@ from buildmpc_ros.core.models.features import (
     Timeline,
     data_timelines,
     history_timeline,
+    neighbour_matrix,
     window_starts,
 )
 from buildmpc_ros.core.types import AffinePrediction, Dataset, Forecast
@@ -271,6 +273,40 @@ class DynamicsModel(ABC):
             "time_end_s": float(data.time_s[finite].max()) if finite.any() else None,
             "fit_time_s": float(fit_time_s),
         }
+
+    def _neighbour_matrix(self) -> tuple[np.ndarray, np.ndarray]:
+        """The neighbour weights (R, R) and the flags (R,) of rooms with neighbours."""
+        return neighbour_matrix(self.room_names, self.neighbours)
+
+    def _mark_fitted(self, data: Dataset, start_s: float) -> float:
+        """Mark the model fitted and record its training; return the fit time, s.
+
+        ``start_s`` is the ``time.perf_counter()`` when the fit began.
+        """
+        self._fitted = True
+        elapsed = time.perf_counter() - start_s
+        self.training = self._training_info(data, elapsed)
+        return elapsed
+
+    def _fit_report(
+        self,
+        data: Dataset,
+        fit_time_s: float,
+        rows_used: dict[str, int],
+        train_rmse_c: dict[str, float],
+        dof_per_room: dict[str, int],
+        details: dict[str, Any],
+    ) -> FitReport:
+        """The report of a fit on ``data``: ``dof`` is the sum of ``dof_per_room``."""
+        return FitReport(
+            family=self.family,
+            rows_total=len(data),
+            rows_used=rows_used,
+            dof=int(sum(dof_per_room.values())),
+            fit_time_s=fit_time_s,
+            train_rmse_c=train_rmse_c,
+            details=details,
+        )
 
     def _common_description(self) -> dict[str, Any]:
         return {
