@@ -55,7 +55,6 @@ from buildmpc_ros.core.models.base import (
 from buildmpc_ros.core.models.features import (
     Timeline,
     data_timelines,
-    neighbour_matrix,
     run_lengths,
     time_of_day_features,
     time_of_year_features,
@@ -368,25 +367,21 @@ class ForestModel(DynamicsModel):
         Raises ``ValueError`` when a room and step has fewer valid samples than
         ``max(min_samples_leaf, coefficients + 1)``.
         """
-        from sklearn.ensemble import ExtraTreesRegressor, RandomForestRegressor
-
         start = time.perf_counter()
         self._adopt_data(data)
         p_open = self.encoder.fit(data)
-        past = self.past_steps
         backward, forward = run_lengths(data.time_s, data.step_s)
-        starts = np.flatnonzero((backward >= past) & (forward >= 1))
+        starts = np.flatnonzero((backward >= self.past_steps) & (forward >= 1))
         timeline = data_timelines(
             data,
             starts,
-            past,
+            self.past_steps,
             self.horizon_max,
             self.encoder,
             self.site,
             self.neighbours,
             partial=True,
         )
-        learner = ExtraTreesRegressor if self.extra_trees else RandomForestRegressor
         forests: list[list[TreeArrays]] = []
         sklearn_forests: list[list[Any]] = []
         rows_used: dict[str, int] = {}
@@ -395,63 +390,94 @@ class ForestModel(DynamicsModel):
         for i, room in enumerate(self.room_names):
             room_forests, room_sklearn, room_leaves = [], [], []
             for step in range(1, self.horizon_max + 1):
-                x_d = self.disturbance_features(timeline, i, step)
-                x_c = self.control_features(timeline, timeline.future_input, i, step)
-                target = timeline.future_temperature_c[:, step - 1, i]
-                target = target - timeline.temperature_c[:, -1, i]
-                ok = (
-                    np.all(np.isfinite(x_d), axis=1)
-                    & np.all(np.isfinite(x_c), axis=1)
-                    & np.isfinite(target)
-                )
-                need = max(self.min_samples_leaf, x_c.shape[1] + 1)
-                if ok.sum() < need:
-                    raise ValueError(
-                        f"need at least {need} rows of consecutive, finite data for room "
-                        f"{room!r}, horizon step {step}, got {int(ok.sum())} rows"
-                    )
-                forest = learner(
-                    n_estimators=self.n_trees,
-                    min_samples_leaf=self.min_samples_leaf,
-                    max_features=self.max_features,
-                    n_jobs=self.n_jobs,
-                    random_state=self.seed + 1000 * i + step,
-                )
-                forest.fit(x_d[ok], target[ok])
-                trees = _leaf_regressions(forest, x_d[ok], x_c[ok], target[ok], self.ridge)
+                x_d, x_c, target = self._step_samples(timeline, i, step)
+                forest, trees = self._fit_step(x_d, x_c, target, i, step)
                 room_forests.append(trees)
                 room_leaves.append(float(np.sum(trees.leaf_index >= 0)) / trees.trees)
                 if self.keep_forests:
                     room_sklearn.append(forest)
                 if step == 1:
-                    rows_used[room] = int(ok.sum())
-                    fitted = np.sum(trees.mean_coef(x_d[ok]) * x_c[ok], axis=1)
-                    rmse[room] = float(np.sqrt(np.mean((fitted - target[ok]) ** 2)))
+                    rows_used[room] = int(target.size)
+                    fitted = np.sum(trees.mean_coef(x_d) * x_c, axis=1)
+                    rmse[room] = float(np.sqrt(np.mean((fitted - target) ** 2)))
             forests.append(room_forests)
             sklearn_forests.append(room_sklearn)
             leaves_per_tree[room] = room_leaves
         self.forests = forests
         self.sklearn_forests = sklearn_forests if self.keep_forests else []
-        self._fitted = True
-        elapsed = time.perf_counter() - start
-        self.training = self._training_info(data, elapsed)
+        elapsed = self._mark_fitted(data, start)
         dof = {
             room: int(round(leaves[0] * self.coefficient_count(1)))
             for room, leaves in leaves_per_tree.items()
         }
-        return FitReport(
-            family=self.family,
-            rows_total=len(data),
-            rows_used=rows_used,
-            dof=int(sum(dof.values())),
-            fit_time_s=elapsed,
-            train_rmse_c=rmse,
-            details={
-                "dof_per_room_step1": dof,
-                "leaves_per_tree": leaves_per_tree,
-                "p_open_w": p_open if self.encoder.kind == "energy" else {},
-            },
+        details = {
+            "dof_per_room_step1": dof,
+            "leaves_per_tree": leaves_per_tree,
+            "p_open_w": p_open if self.encoder.kind == "energy" else {},
+        }
+        return self._fit_report(data, elapsed, rows_used, rmse, dof, details)
+
+    def _step_samples(
+        self, timeline: Timeline, room: int, step: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The finite training samples of one room and horizon step.
+
+        Returns
+        -------
+        x_d : (S, F) array
+            Disturbance features (the forest's split inputs).
+        x_c : (S, C) array
+            Control features (the leaf regressions' inputs).
+        target : (S,) array
+            Temperature change over ``step`` steps, K.
+
+        Raises
+        ------
+        ValueError
+            When there are fewer than ``max(min_samples_leaf, C + 1)`` samples.
+        """
+        x_d = self.disturbance_features(timeline, room, step)
+        x_c = self.control_features(timeline, timeline.future_input, room, step)
+        target = timeline.future_temperature_c[:, step - 1, room]
+        target = target - timeline.temperature_c[:, -1, room]
+        ok = (
+            np.all(np.isfinite(x_d), axis=1)
+            & np.all(np.isfinite(x_c), axis=1)
+            & np.isfinite(target)
         )
+        need = max(self.min_samples_leaf, x_c.shape[1] + 1)
+        if ok.sum() < need:
+            raise ValueError(
+                f"need at least {need} rows of consecutive, finite data for room "
+                f"{self.room_names[room]!r}, horizon step {step}, got {int(ok.sum())} rows"
+            )
+        return x_d[ok], x_c[ok], target[ok]
+
+    def _fit_step(
+        self, x_d: np.ndarray, x_c: np.ndarray, target: np.ndarray, room: int, step: int
+    ) -> tuple[Any, TreeArrays]:
+        """Fit the forest of one room and step, and its leaf regressions.
+
+        Returns
+        -------
+        forest : sklearn forest
+            The fitted scikit-learn forest (kept only with ``keep_forests``).
+        trees : TreeArrays
+            Its trees as arrays, with the leaf coefficients.
+        """
+        from sklearn.ensemble import ExtraTreesRegressor, RandomForestRegressor
+
+        learner = ExtraTreesRegressor if self.extra_trees else RandomForestRegressor
+        forest = learner(
+            n_estimators=self.n_trees,
+            min_samples_leaf=self.min_samples_leaf,
+            max_features=self.max_features,
+            n_jobs=self.n_jobs,
+            # Its own seed for every room and step, so one forest does not depend on others.
+            random_state=self.seed + 1000 * room + step,
+        )
+        forest.fit(x_d, target)
+        return forest, _leaf_regressions(forest, x_d, x_c, target, self.ridge)
 
     # ------------------------------------------------------------------ prediction
     def _check_horizon(self, horizon: int) -> None:
@@ -521,7 +547,7 @@ class ForestModel(DynamicsModel):
     def to_arrays(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         self.check_fitted()
         description = self._common_description()
-        _, has = _has_neighbours(self)
+        _, has = self._neighbour_matrix()
         description.update(
             horizon_max=self.horizon_max,
             lags=self.lags,
@@ -563,7 +589,7 @@ class ForestModel(DynamicsModel):
             actuator=description["actuator"],
         )
         model._restore_common(description, arrays)
-        _, has = _has_neighbours(model)
+        _, has = model._neighbour_matrix()
         expected = {
             room: model.disturbance_feature_names(bool(h))
             for room, h in zip(model.room_names, has, strict=True)
@@ -686,10 +712,6 @@ def _assemble(room_part: np.ndarray, last: list[np.ndarray], ahead: list[np.ndar
     shared = [ambient_last, ambient_mean, ambient_end, ghi_mean, ivert_mean, ivert_end, ghi_last]
     shared += [day_sin, day_cos, end_sin, end_cos, year_sin, year_cos]
     return np.concatenate([room_part, np.stack(shared, axis=1)], axis=1)
-
-
-def _has_neighbours(model: DynamicsModel) -> tuple[np.ndarray, np.ndarray]:
-    return neighbour_matrix(model.room_names, model.neighbours)
 
 
 def _leaf_regressions(
