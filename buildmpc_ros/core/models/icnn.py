@@ -66,7 +66,6 @@ from buildmpc_ros.core.models.base import (
 from buildmpc_ros.core.models.features import (
     Timeline,
     data_timelines,
-    neighbour_matrix,
     time_of_day_features,
     window_starts,
 )
@@ -477,30 +476,84 @@ class IcnnModel(DynamicsModel):
         finally:
             torch.set_num_threads(previous_threads)
             torch.use_deterministic_algorithms(previous_deterministic)
-        self._fitted = True
-        elapsed = time.perf_counter() - start
-        self.training = self._training_info(data, elapsed)
+        elapsed = self._mark_fitted(data, start)
         dof = {r: self.nets[i].parameter_count() + 1 for i, r in enumerate(self.room_names)}
-        return FitReport(
-            family=self.family,
-            rows_total=len(data),
-            rows_used=rows_used,
-            dof=int(sum(dof.values())),
-            fit_time_s=elapsed,
-            train_rmse_c=rmse,
-            details={
-                "dof_per_room": dof,
-                "epochs": epochs_run,
-                "couplings": {
-                    r: [float(c) for c in self.couplings(i)] for i, r in enumerate(self.room_names)
-                },
-                "p_open_w": p_open if self.encoder.kind == "energy" else {},
+        details = {
+            "dof_per_room": dof,
+            "epochs": epochs_run,
+            "couplings": {
+                r: [float(c) for c in self.couplings(i)] for i, r in enumerate(self.room_names)
             },
-        )
+            "p_open_w": p_open if self.encoder.kind == "energy" else {},
+        }
+        return self._fit_report(data, elapsed, rows_used, rmse, dof, details)
 
     def _fit_room(self, timeline: Timeline, room: int, name: str) -> tuple[int, float, int]:
+        """Train the network and couplings of one room (appended to the model's lists).
+
+        Returns
+        -------
+        rows_used : int
+            Windows with finite data.
+        rmse_c : float
+            One-step training RMSE, K.
+        epochs : int
+            Epochs run before early stopping.
+        """
         generator = torch.Generator().manual_seed(self.seed * 1009 + room)
-        lags = self.lags
+        arrays, ok = self._room_windows(timeline, room, name)
+        logits, residual = self._initial_couplings(arrays, room)
+        self.coupling_logits.append(logits)
+        self.scales.append(_standardisation(arrays, residual))
+        net = self._new_net(arrays["other"].shape[2], generator)
+        self.nets.append(net)
+
+        validation = _validation_mask(timeline.t0_s[ok])
+        tensors = [_t(arrays[key]) for key in _WINDOW_KEYS]
+        epoch = self._train(room, net, logits, tensors, validation, generator)
+        # Frozen after training: gradients of a prediction flow to the duty cycles only.
+        net.requires_grad_(False)
+        self.coupling_logits[room] = logits.detach()
+        with torch.no_grad():
+            temps_t, past_t, future_t, other_t, physics_t, target_t = tensors
+            one_step = self._rollout(
+                room, temps_t, past_t, future_t[:, :1], other_t[:, :1], physics_t[:, :1]
+            )[:, 0]
+            rmse = float(torch.sqrt(torch.mean((one_step - target_t[:, 0]) ** 2)))
+        return int(ok.sum()), rmse, epoch
+
+    def _new_net(self, n_other: int, generator: torch.Generator | None = None) -> ConvexNet:
+        """A network of the model's kind for a room with ``n_other`` non-convex inputs.
+
+        The convex inputs are the ``2 * lags`` temperatures and actuator inputs; a FICNN
+        takes the other inputs on its convex path too.
+        """
+        n_convex = 2 * self.lags
+        if self.kind == "ficnn":
+            return ConvexNet(
+                "ficnn", n_convex + n_other, 0, self.hidden, self.activation, generator
+            )
+        return ConvexNet("picnn", n_convex, n_other, self.hidden, self.activation, generator)
+
+    def _room_windows(
+        self, timeline: Timeline, room: int, name: str
+    ) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """The training windows of one room that are finite in everything the network reads.
+
+        Returns
+        -------
+        arrays : dict of str to array
+            ``temps`` (B, P+1) °C, ``past`` (B, P) and ``future`` (B, S) inputs, ``other``
+            (B, S, V) and ``physics`` (B, S, 2) inputs, ``target`` (B, S) °C, of the kept
+            windows (keys :data:`_WINDOW_KEYS`).
+        ok : (windows,) bool array
+            Which of the timeline's windows were kept.
+
+        Raises
+        ------
+        ValueError
+            When fewer than 20 windows are finite.
+        """
         arrays = {
             "temps": timeline.temperature_c[:, :, room],
             "past": timeline.past_input[:, :, room],
@@ -515,20 +568,29 @@ class IcnnModel(DynamicsModel):
         if ok.sum() < 20:
             raise ValueError(
                 f"need at least 20 rows of consecutive, finite data for room {name!r} "
-                f"(lags={lags}, rollout_steps={self.rollout_steps}), got {int(ok.sum())}"
+                f"(lags={self.lags}, rollout_steps={self.rollout_steps}), got {int(ok.sum())}"
             )
-        arrays = {key: np.ascontiguousarray(value[ok]) for key, value in arrays.items()}
-        temps, future, other, physics = (
-            arrays["temps"],
-            arrays["future"],
-            arrays["other"],
-            arrays["physics"],
-        )
+        return {key: np.ascontiguousarray(value[ok]) for key, value in arrays.items()}, ok
+
+    def _initial_couplings(
+        self, arrays: dict[str, np.ndarray], room: int
+    ) -> tuple[torch.Tensor, np.ndarray]:
+        """Warm start of the couplings, and the one-step change they leave to the network.
+
+        The couplings come from a linear one-step regression of the temperature change on the
+        temperature differences to the ambient and the neighbours (the network cannot
+        decrease in the room temperature, only this part can).
+
+        Returns
+        -------
+        logits : (3,) tensor
+            Log-weights of ambient, neighbour and the room itself (trainable).
+        residual : (B,) array
+            One-step temperature change minus the couplings' part, K.
+        """
+        temps, future, other, physics = (arrays[k] for k in ("temps", "future", "other", "physics"))
         y_now = temps[:, -1]
         delta = arrays["target"][:, 0] - y_now
-
-        # Warm start of the couplings from a linear one-step regression of the change on the
-        # temperature differences (the network cannot decrease in y, only this part can).
         has = self.has_neighbour[room]
         exchange = [physics[:, 0, 0] - y_now] + ([physics[:, 0, 1] - y_now] if has else [])
         design = np.column_stack([*exchange, future[:, 0], other[:, 0], np.ones(delta.size)])
@@ -536,31 +598,23 @@ class IcnnModel(DynamicsModel):
         c_a = min(max(float(slope[0]), 0.002), 0.45)
         c_n = min(max(float(slope[1]), 0.002), 0.45) if has else 0.002
         logits = torch.tensor(np.log([c_a, c_n, 1.0 - c_a - c_n]), dtype=DTYPE, requires_grad=True)
-        self.coupling_logits.append(logits)
         residual = delta - c_a * exchange[0] - (c_n * exchange[1] if has else 0.0)
+        return logits, residual
 
-        # Standardisation with positive scales (keeps convexity and monotonicity).
-        x_first = np.concatenate([temps[:, ::-1], future[:, :1], arrays["past"][:, ::-1]], 1)
-        self.scales.append(
-            {
-                "x_mean": _t(x_first.mean(axis=0)),
-                "x_scale": _t(_positive_scale(x_first.std(axis=0))),
-                "v_mean": _t(other[:, 0].mean(axis=0)),
-                "v_scale": _t(_positive_scale(other[:, 0].std(axis=0))),
-                "d_mean": _t(residual.mean()),
-                "d_scale": _t(_positive_scale(np.array([residual.std()]))[0]),
-            }
-        )
-        n_other = other.shape[2]
-        if self.kind == "ficnn":
-            net = ConvexNet("ficnn", 2 * lags + n_other, 0, self.hidden, self.activation, generator)
-        else:
-            net = ConvexNet("picnn", 2 * lags, n_other, self.hidden, self.activation, generator)
-        self.nets.append(net)
+    def _train(
+        self,
+        room: int,
+        net: ConvexNet,
+        logits: torch.Tensor,
+        tensors: list[torch.Tensor],
+        validation: np.ndarray,
+        generator: torch.Generator,
+    ) -> int:
+        """Adam on the rollout loss, with early stopping on the validation windows.
 
-        validation = _validation_mask(timeline.t0_s[ok])
-        order_keys = ("temps", "past", "future", "other", "physics", "target")
-        tensors = [_t(arrays[key]) for key in order_keys]
+        The best state (lowest validation loss) is restored at the end. Returns the number
+        of epochs run.
+        """
         train_idx = torch.as_tensor(np.flatnonzero(~validation))
         val_idx = torch.as_tensor(np.flatnonzero(validation))
         optimiser = torch.optim.Adam(
@@ -594,22 +648,13 @@ class IcnnModel(DynamicsModel):
                 if stale >= self.patience:
                     break
         _restore(net, logits, best[1])
-        # Frozen after training: gradients of a prediction flow to the duty cycles only.
-        net.requires_grad_(False)
-        self.coupling_logits[room] = logits.detach()
-        with torch.no_grad():
-            temps_t, past_t, future_t, other_t, physics_t, target_t = tensors
-            one_step = self._rollout(
-                room, temps_t, past_t, future_t[:, :1], other_t[:, :1], physics_t[:, :1]
-            )[:, 0]
-            rmse = float(torch.sqrt(torch.mean((one_step - target_t[:, 0]) ** 2)))
-        return int(ok.sum()), rmse, epoch
+        return epoch
 
     # ------------------------------------------------------------------ files
     def to_arrays(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         self.check_fitted()
         description = self._common_description()
-        _, has = _neighbour_flags(self)
+        _, has = self._neighbour_matrix()
         description.update(
             kind=self.kind,
             lags=self.lags,
@@ -661,7 +706,7 @@ class IcnnModel(DynamicsModel):
             actuator=description["actuator"],
         )
         model._restore_common(description, arrays)
-        _, has = _neighbour_flags(model)
+        _, has = model._neighbour_matrix()
         expected = {
             r: model.other_feature_names(bool(h))
             for r, h in zip(model.room_names, has, strict=True)
@@ -675,10 +720,7 @@ class IcnnModel(DynamicsModel):
         for i, room in enumerate(model.room_names):
             n_other = len(expected[room])
             n_convex = 2 * model.lags
-            if model.kind == "ficnn":
-                net = ConvexNet("ficnn", n_convex + n_other, 0, model.hidden, model.activation)
-            else:
-                net = ConvexNet("picnn", n_convex, n_other, model.hidden, model.activation)
+            net = model._new_net(n_other)
             state = {}
             for key, value in net.state_dict().items():
                 array = require_array(arrays, f"icnn.{i}.{key}", tuple(value.shape))
@@ -716,8 +758,29 @@ class IcnnModel(DynamicsModel):
         return model
 
 
-def _neighbour_flags(model: DynamicsModel) -> tuple[np.ndarray, np.ndarray]:
-    return neighbour_matrix(model.room_names, model.neighbours)
+#: The per-window arrays of a room's training data, in the order the rollout takes them.
+_WINDOW_KEYS = ("temps", "past", "future", "other", "physics", "target")
+
+
+def _standardisation(
+    arrays: dict[str, np.ndarray], residual: np.ndarray
+) -> dict[str, torch.Tensor]:
+    """Means and positive scales of the network's inputs and target (keep convexity and
+    monotonicity: a positive scale does not flip the sign of a weight).
+
+    ``arrays`` are a room's training windows (see ``IcnnModel._room_windows``) and
+    ``residual`` (B,) the one-step change left to the network, K.
+    """
+    temps, future, other = arrays["temps"], arrays["future"], arrays["other"]
+    x_first = np.concatenate([temps[:, ::-1], future[:, :1], arrays["past"][:, ::-1]], 1)
+    return {
+        "x_mean": _t(x_first.mean(axis=0)),
+        "x_scale": _t(_positive_scale(x_first.std(axis=0))),
+        "v_mean": _t(other[:, 0].mean(axis=0)),
+        "v_scale": _t(_positive_scale(other[:, 0].std(axis=0))),
+        "d_mean": _t(residual.mean()),
+        "d_scale": _t(_positive_scale(np.array([residual.std()]))[0]),
+    }
 
 
 def _t(array: np.ndarray | float) -> torch.Tensor:
