@@ -630,22 +630,24 @@ class ConvexMpcSolver:
         """
         n, r = self.horizon, self.rooms
         nr = n * r
-        sp = slack_problem
         duty = outcome.best_duty
         y0, jac0 = model.value_and_jacobian(np.concatenate([duty.ravel(), np.zeros(nr)]))
         _, best_obj = evaluate_plan(duty, y0.reshape(n, r), problem, weights)
         lin_u, lin_y, lin_j = duty.ravel().copy(), y0, jac0
+        lower, upper = slack_problem.lower, slack_problem.upper
+        # Without lower bounds the subproblem is the exact (convex) problem.
+        exact_subproblem = not np.any(slack_problem.has_lower)
         converged, last_success = False, False
         for _ in range(self.max_ccp_iter):
             # The slack of the true prediction makes the start feasible for SLSQP.
-            slack0 = np.maximum(0.0, np.maximum(sp.lower - lin_y, lin_y - sp.upper))
+            slack0 = np.maximum(0.0, np.maximum(lower - lin_y, lin_y - upper))
             result = minimize(
-                sp.cost,
+                slack_problem.cost,
                 np.concatenate([lin_u, slack0]),
-                jac=sp.cost_grad,
+                jac=slack_problem.cost_grad,
                 method="SLSQP",
-                bounds=sp.bounds,
-                constraints=sp.linearised_constraints(model, lin_u, lin_y, lin_j),
+                bounds=slack_problem.bounds,
+                constraints=slack_problem.linearised_constraints(model, lin_u, lin_y, lin_j),
                 options={"ftol": self.ftol, "maxiter": self.max_iter},
             )
             outcome.iterations += int(result.nit)
@@ -662,8 +664,7 @@ class ConvexMpcSolver:
                 break
             improvement = best_obj - cand_obj
             outcome.best_duty, best_obj = cand, cand_obj
-            if improvement <= self.ccp_tol * max(1.0, abs(cand_obj)) or not np.any(sp.has_lower):
-                # Without lower bounds the subproblem was the exact (convex) problem.
+            if improvement <= self.ccp_tol * max(1.0, abs(cand_obj)) or exact_subproblem:
                 converged = True
                 break
             lin_u = cand.ravel().copy()
