@@ -26,6 +26,7 @@ from rclpy.qos import QoSProfile
 
 from buildmpc_ros.nodes.base import RELIABLE_QOS
 from buildmpc_ros.nodes.graph import (
+    DOMAIN_SPAN,
     GraphProbe,
     InProcessGraph,
     MessageCollector,
@@ -47,11 +48,12 @@ def isolated_domain_id() -> int:
 
 
 @contextmanager
-def processes_domain(offset: int = 100) -> Iterator[int]:
+def processes_domain(offset: int = 50) -> Iterator[int]:
     """Set ``ROS_DOMAIN_ID`` for node processes started inside the block (and restore it):
-    a domain of their own, apart from the in-process harness's."""
+    a domain of their own, ``offset`` away from the in-process harness's
+    (:func:`isolated_domain_id`), so that the two never meet."""
     saved = os.environ.get("ROS_DOMAIN_ID")
-    domain = 1 + (os.getpid() + offset) % 100
+    domain = 1 + (isolated_domain_id() - 1 + offset) % DOMAIN_SPAN
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     try:
         yield domain

@@ -113,27 +113,6 @@ def handle(args: argparse.Namespace) -> int:
     return 0
 
 
-def hysteresis_limits(dataset, config, controller: str):
-    """The band a hysteresis run regulated in, per row (lower, upper), or None for the MPC."""
-    import numpy as np
-
-    from buildmpc_ros.core.baseline import BaselineController
-
-    if not controller.startswith("hysteresis"):
-        return None
-    source = "schedule" if controller == "hysteresis_schedule" else "occupant"
-    baseline = BaselineController(config, setpoint_source=source)
-    upper = np.full(len(dataset), np.nan)
-    for index, (time_s, mode) in enumerate(zip(dataset.time_s, dataset.mode, strict=True)):
-        if mode in (1, 2):
-            upper[index] = baseline.setpoint_c(float(time_s), int(mode))
-    band = baseline.band_k
-    heating = dataset.mode == 1
-    lower = np.where(heating, upper - band, upper)
-    upper = np.where(heating, upper, upper + band)
-    return lower, upper
-
-
 def _remove_bag(folder: Path) -> None:
     """Remove a previous bag (only bag files: metadata.yaml and .mcap)."""
     for path in folder.iterdir():
