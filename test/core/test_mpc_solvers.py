@@ -220,3 +220,19 @@ def test_kept_matrices_and_active_set_give_the_optimum_of_a_fresh_solve(
         assert _relative(solution.objective, fresh.objective) < 1e-9
         assert np.all((solution.duty >= 0) & (solution.duty <= 1))
     assert len(forms) == 1  # one model, one set of condensed matrices
+
+
+@pytest.mark.parametrize("solver_class", ["MpcQpSolver", "AffineMpcSolver"])
+def test_solvers_refuse_a_prediction_or_problem_of_another_shape(solver_class: str) -> None:
+    from buildmpc_ros.core.mpc.qp import AffineMpcSolver
+
+    cls = {"MpcQpSolver": MpcQpSolver, "AffineMpcSolver": AffineMpcSolver}[solver_class]
+    prediction, problem = random_recursion_problem(np.random.default_rng(3), 6, 3)
+    if cls is AffineMpcSolver:  # OSQP's solver takes the dense affine form only
+        prediction = prediction.to_affine()
+    solver = cls(6, 2, MpcWeights(1.0, 100.0))
+    with pytest.raises(ValueError, match=r"prediction is for \(N, R\) = \(6, 3\)"):
+        solver.solve(prediction, problem)
+    wrong_problem = MpcProblem.constant(5, 3, 21.0, 24.0)
+    with pytest.raises(ValueError, match=r"problem is for \(N, R\) = \(5, 3\)"):
+        cls(6, 3, MpcWeights(1.0, 100.0)).solve(prediction, wrong_problem)

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -213,6 +214,17 @@ def check_solver_arguments(
     if not isinstance(weights, MpcWeights):
         raise ValueError(f"weights must be MpcWeights, got {type(weights)}")
     weights.input_weight_per_room(rooms)  # validates a per-room weight's length
+
+
+def check_solve_shapes(prediction: Any, problem: MpcProblem, horizon: int, rooms: int) -> None:
+    """The check every QP solver makes of a solve's arguments: the prediction (anything with
+    ``horizon`` and ``rooms``) and the problem are of the solver's (N, R); ValueError if not."""
+    for name, item in (("prediction", prediction), ("problem", problem)):
+        if (item.horizon, item.rooms) != (horizon, rooms):
+            raise ValueError(
+                f"{name} is for (N, R) = ({item.horizon}, {item.rooms}), "
+                f"the solver for ({horizon}, {rooms})"
+            )
 
 
 def resolve_weights(problem: MpcProblem, default: MpcWeights) -> MpcWeights:

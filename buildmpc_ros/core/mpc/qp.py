@@ -71,6 +71,7 @@ from buildmpc_ros.core.mpc.problem import (
     MpcProblem,
     MpcSolution,
     MpcWeights,
+    check_solve_shapes,
     check_solver_arguments,
     plan_solution,
     resolve_weights,
@@ -321,16 +322,7 @@ class AffineMpcSolver:
             prediction is non-finite or not causal.
         """
         n, r = self.horizon, self.rooms
-        if (prediction.horizon, prediction.rooms) != (n, r):
-            raise ValueError(
-                f"prediction is for (N, R) = ({prediction.horizon}, {prediction.rooms}), "
-                f"the solver for ({n}, {r})"
-            )
-        if (problem.horizon, problem.rooms) != (n, r):
-            raise ValueError(
-                f"problem is for (N, R) = ({problem.horizon}, {problem.rooms}), "
-                f"the solver for ({n}, {r})"
-            )
+        check_solve_shapes(prediction, problem, n, r)
         gain = prediction.gain_c.reshape(n * r, n * r)
         offset = prediction.offset_c.ravel()
         if not (np.all(np.isfinite(gain)) and np.all(np.isfinite(offset))):

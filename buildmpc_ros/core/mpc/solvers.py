@@ -46,6 +46,7 @@ from buildmpc_ros.core.mpc.problem import (
     MpcProblem,
     MpcSolution,
     MpcWeights,
+    check_solve_shapes,
     check_solver_arguments,
     plan_solution,
     resolve_weights,
@@ -454,16 +455,7 @@ class MpcQpSolver:
         self, prediction: AffinePrediction | RecursivePrediction, problem: MpcProblem
     ) -> None:
         n, r = self.horizon, self.rooms
-        if (prediction.horizon, prediction.rooms) != (n, r):
-            raise ValueError(
-                f"prediction is for (N, R) = ({prediction.horizon}, {prediction.rooms}), "
-                f"the solver for ({n}, {r})"
-            )
-        if (problem.horizon, problem.rooms) != (n, r):
-            raise ValueError(
-                f"problem is for (N, R) = ({problem.horizon}, {problem.rooms}), "
-                f"the solver for ({n}, {r})"
-            )
+        check_solve_shapes(prediction, problem, n, r)
         if isinstance(prediction, RecursivePrediction):
             if not prediction.is_finite():
                 raise ValueError("prediction contains non-finite values")
