@@ -34,7 +34,7 @@ from buildmpc_ros.bags import topics
 from buildmpc_ros.core.config import LoopConfig
 from buildmpc_ros.core.faults import SolverTimeLimit
 from buildmpc_ros.core.history import DatasetBuilder
-from buildmpc_ros.core.models.files import load_model
+from buildmpc_ros.core.models.files import load_model_for
 from buildmpc_ros.core.mpc.policy import MpcPolicy, MpcSettings, forecast_at
 from buildmpc_ros.core.types import MODE_NAMES
 from buildmpc_ros.core.units import HOUR_S
@@ -88,9 +88,7 @@ class MpcNode(BuildmpcNode):
             model_file = mpc.get("model_file", "")
             if not model_file:
                 raise ValueError("mpc.model_file must name a model file (buildmpc train)")
-            model = load_model(
-                model_file, room_names=self.config.room_names, step_s=self.config.step_s
-            )
+            model = load_model_for(model_file, self.config)
             self.policy = MpcPolicy(self.config, model, MpcSettings.from_dict(mpc))
             self.input_timeout_s = float(mpc.get("input_timeout_s", 2.0))
         except (ValueError, OSError) as error:

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from buildmpc_ros.core.config import LoopConfig
+from buildmpc_ros.core.models.features import SITE_TOLERANCE_DEG, Site
 
 #: The help text of ``--weather`` (the same on every command).
 WEATHER_HELP = (
@@ -27,9 +28,6 @@ WEATHER_HELP = (
     "building's latitude, longitude and altitude are taken from the file (schedules keep "
     "the building's local time)"
 )
-#: Largest difference of latitude or longitude, degrees, between two weather files that are
-#: taken for the same site (another year of the same place): about 50 km.
-SITE_TOLERANCE_DEG = 0.5
 
 
 def add_weather_argument(parser: argparse.ArgumentParser, flag: str = "--weather") -> None:
@@ -119,9 +117,9 @@ def read_weather(path: Path | str | None, flag: str = "--weather") -> WeatherCho
 def check_same_site(first: WeatherChoice, second: WeatherChoice, flag: str) -> None:
     """``ValueError`` (one line) when ``second`` is not at ``first``'s site within
     :data:`SITE_TOLERANCE_DEG` (longitudes compared across the date line)."""
-    dlat = abs(first.latitude_deg - second.latitude_deg)
-    dlon = abs((first.longitude_deg - second.longitude_deg + 180.0) % 360.0 - 180.0)
-    if max(dlat, dlon) > SITE_TOLERANCE_DEG:
+    if not Site(first.latitude_deg, first.longitude_deg).same_site(
+        Site(second.latitude_deg, second.longitude_deg)
+    ):
         raise ValueError(
             f"{flag} {second.source} is for {second.latitude_deg:.2f}°, "
             f"{second.longitude_deg:.2f}°, not the site of the evaluation weather "

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from buildmpc_ros.core.models.evaluation import make_model
+from buildmpc_ros.core.models.features import SITE_TOLERANCE_DEG, Site
 from buildmpc_ros.core.models.files import FORMAT_NAME, META_KEY, load_model, save_model
 from buildmpc_ros.core.types import MODE_HEATING, Dataset, Forecast
 
@@ -171,6 +172,18 @@ def test_wrong_rooms_and_step_are_refused(armax_file):
         load_model(armax_file, room_names=["bed", "living"])
     with pytest.raises(ValueError, match="step_s"):
         load_model(armax_file, step_s=900.0)
+
+
+def test_model_from_another_site_is_refused(armax_file):
+    trained = load_model(armax_file).site
+    nearby = Site(trained.latitude_deg + SITE_TOLERANCE_DEG / 2, trained.longitude_deg, 0.0)
+    assert load_model(armax_file, site=nearby).site == trained
+    denver = Site(39.74, -105.18, 1829.0)
+    with pytest.raises(ValueError, match=r"identified at .* train a model"):
+        load_model(armax_file, site=denver)
+    east = Site(trained.latitude_deg, trained.longitude_deg + 2 * SITE_TOLERANCE_DEG, 0.0)
+    with pytest.raises(ValueError, match="the building is at"):
+        load_model(armax_file, site=east)
 
 
 @pytest.mark.parametrize(

@@ -73,6 +73,15 @@ def test_train_weather_of_another_site_is_refused():
     assert "\n" not in str(error.value)
 
 
+def test_run_refuses_a_model_of_another_site_in_one_line(tmp_path, capsys):
+    model = Path(__file__).parents[2] / "bags" / "models" / "armax_apartment_year.npz"
+    command = ["run", "--days", "1", "--controller", "mpc", "--model", str(model)]
+    code = cli.main([*command, "--output", str(tmp_path / "run"), "--weather", str(_packaged(EPW))])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
+    assert "train a model on this site's data" in err
+
+
 def test_cache_keys_change_with_the_weather_file(tmp_path):
     epw = read_weather(_packaged(EPW))
     copy = tmp_path / "edited.epw"

@@ -53,6 +53,11 @@ _MODE_SIGN = np.array([0.0, 1.0, -1.0])  # indexed by MODE_OFF, MODE_HEATING, MO
 _TIME_TOLERANCE = 1e-3  # fraction of a step within which two instants count as equal
 
 
+#: Largest difference of latitude or longitude, deg, between two places taken for the same
+#: site (another weather file or year of the same place): about 50 km.
+SITE_TOLERANCE_DEG = 0.5
+
+
 @dataclass(frozen=True)
 class Site:
     """Location of the building, for solar geometry."""
@@ -60,6 +65,17 @@ class Site:
     latitude_deg: float = 45.0
     longitude_deg: float = 8.0
     altitude_m: float = 250.0
+
+    def apart_deg(self, other: Site) -> float:
+        """Larger of the latitude and longitude differences to ``other``, deg (longitudes
+        compared across the date line)."""
+        dlat = abs(self.latitude_deg - other.latitude_deg)
+        dlon = abs((self.longitude_deg - other.longitude_deg + 180.0) % 360.0 - 180.0)
+        return max(dlat, dlon)
+
+    def same_site(self, other: Site) -> bool:
+        """Whether ``other`` is within :data:`SITE_TOLERANCE_DEG` of this site."""
+        return self.apart_deg(other) <= SITE_TOLERANCE_DEG
 
     def to_dict(self) -> dict[str, float]:
         return {

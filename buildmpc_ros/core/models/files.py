@@ -30,11 +30,15 @@ import tempfile
 import zipfile
 import zlib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from buildmpc_ros.core.models.base import DynamicsModel
+from buildmpc_ros.core.models.features import SITE_TOLERANCE_DEG, Site
+
+if TYPE_CHECKING:
+    from buildmpc_ros.core.config import LoopConfig
 
 FORMAT_NAME = "buildmpc-model"
 FORMAT_VERSION = 1
@@ -99,6 +103,7 @@ def load_model(
     *,
     room_names: list[str] | None = None,
     step_s: float | None = None,
+    site: Site | None = None,
 ) -> DynamicsModel:
     """Read a model file and check it against the rooms and step it will be used with.
 
@@ -109,12 +114,16 @@ def load_model(
         Rooms (in order) the model must predict.
     step_s : float, optional
         Control step the model must be identified for, s.
+    site : Site, optional
+        Where the building is. A model identified farther than ``SITE_TOLERANCE_DEG`` away
+        is refused: its solar features and coefficients belong to another place and climate.
 
     Raises
     ------
     ValueError
         Not a model file, truncated or corrupt, unsupported ``format_version``, unknown
-        family, rooms or step that do not match, arrays with wrong shapes or implausible sizes.
+        family, rooms, step or site that do not match, arrays with wrong shapes or
+        implausible sizes.
     FileNotFoundError
         No file at ``path``.
     """
@@ -154,9 +163,19 @@ def load_model(
             f"{path}: model is identified for step_s = {meta['step_s']} s, not {step_s} s"
         )
     try:
-        return cls.from_arrays(description, arrays)
+        model = cls.from_arrays(description, arrays)
     except (KeyError, TypeError, IndexError, ValueError, RuntimeError) as error:
         raise ValueError(f"{path}: invalid {family} model: {error}") from None
+    if site is not None:
+        _check_site(model.site, site, path)
+    return model
+
+
+def load_model_for(path: str | os.PathLike, config: LoopConfig) -> DynamicsModel:
+    """``load_model`` checked against the rooms, control step and site of ``config``."""
+    building = config.building
+    site = Site(building.latitude_deg, building.longitude_deg, building.altitude_m)
+    return load_model(path, room_names=config.room_names, step_s=config.step_s, site=site)
 
 
 def _check_members(path: Path) -> list[str]:
@@ -231,6 +250,17 @@ def _parse_meta(raw: np.ndarray, path: Path) -> dict[str, Any]:
     if not isinstance(meta.get("arrays", []), list):
         raise ValueError(f"{path}: arrays must be a list of names")
     return meta
+
+
+def _check_site(model_site: Site, building_site: Site, path: Path) -> None:
+    if not model_site.same_site(building_site):
+        raise ValueError(
+            f"{path}: model was identified at {model_site.latitude_deg:.2f}°, "
+            f"{model_site.longitude_deg:.2f}°, the building is at "
+            f"{building_site.latitude_deg:.2f}°, {building_site.longitude_deg:.2f}° "
+            f"(tolerance {SITE_TOLERANCE_DEG:g}°): train a model on this site's data "
+            "(buildmpc train)"
+        )
 
 
 def _check_rooms(model_rooms: list[str], wanted: list[str] | None, path: Path) -> None:

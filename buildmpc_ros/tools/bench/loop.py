@@ -17,7 +17,7 @@ import numpy as np
 
 from buildmpc_ros.core.baseline import BaselineController
 from buildmpc_ros.core.config import parse_time
-from buildmpc_ros.core.models.files import load_model
+from buildmpc_ros.core.models.files import load_model_for
 from buildmpc_ros.core.mpc.policy import MpcPolicy, MpcSettings
 from buildmpc_ros.core.simulation import simulate
 from buildmpc_ros.core.units import DAY_S, YEAR_S
@@ -239,7 +239,7 @@ def run_loop_section(
     )
 
     def policy(_: int) -> MpcPolicy:
-        model = load_model(model_file, room_names=config.room_names, step_s=config.step_s)
+        model = load_model_for(model_file, config)
         return MpcPolicy(config, model, MpcSettings())
 
     def core_mpc(mpc: MpcPolicy) -> Any:

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from buildmpc_ros.core.config import LoopConfig, format_time
+from buildmpc_ros.core.models.features import SITE_TOLERANCE_DEG
 from buildmpc_ros.core.types import Dataset
 from buildmpc_ros.tools.cluster import add_engine_arguments
 from buildmpc_ros.tools.common import write_json
@@ -50,7 +51,6 @@ from buildmpc_ros.tools.compare.runs import ModelFit, closed_loop_runs, train_mo
 from buildmpc_ros.tools.compare.summary import Summaries, add_comparisons, run_summary
 from buildmpc_ros.tools.compare.tables import write_csv
 from buildmpc_ros.tools.weather_option import (
-    SITE_TOLERANCE_DEG,
     WeatherChoice,
     add_weather_argument,
     check_same_site,

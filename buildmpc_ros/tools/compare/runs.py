@@ -189,11 +189,11 @@ def build_controller(name: str, config: LoopConfig, model_path: str | None) -> A
     if name == "oracle":
         return OraclePolicy(config, mpc_settings())
     if name in MODEL_FAMILIES:
-        from buildmpc_ros.core.models.files import load_model
+        from buildmpc_ros.core.models.files import load_model_for
 
         if model_path is None:
             raise ValueError(f"controller {name} needs a model file")
-        model = load_model(model_path, room_names=config.room_names, step_s=config.step_s)
+        model = load_model_for(model_path, config)
         return MpcPolicy(config, model, mpc_settings())
     raise ValueError(f"unknown controller {name!r}")
 

@@ -45,7 +45,7 @@ def run_task(task: RunTask, model_file: bytes | None = None) -> tuple[str, Any, 
     if task.controller == "hysteresis":
         controller = BaselineController(config)
     else:
-        from buildmpc_ros.core.models.files import load_model
+        from buildmpc_ros.core.models.files import load_model_for
         from buildmpc_ros.core.mpc.policy import MpcPolicy, MpcSettings
 
         if model_file is None:
@@ -55,7 +55,7 @@ def run_task(task: RunTask, model_file: bytes | None = None) -> tuple[str, Any, 
             path = f"{folder}/model.npz"
             with open(path, "wb") as handle:
                 handle.write(model_file)
-            model = load_model(path, room_names=config.room_names, step_s=config.step_s)
+            model = load_model_for(path, config)
         controller = MpcPolicy(config, model, MpcSettings.from_dict(task.mpc))
     scenario = FaultScenario.from_dict(task.scenario)
     result = simulate(
