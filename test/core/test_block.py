@@ -4,6 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from plant_checks import assert_first_law, held_valves, run_plant
 
 from buildmpc_ros.core import plant as plant_module
 from buildmpc_ros.core.block import ROOF, block_building, parse_block_shape, room_name
@@ -109,26 +110,6 @@ def test_uniform_boundaries_give_a_uniform_block(block, network):
     np.testing.assert_allclose(x, 20.0, atol=1e-9)
 
 
-def held_valves(rng: np.random.Generator, steps: int, rooms: int, hold: int = 30) -> np.ndarray:
-    """Random valve states, each held ``hold`` steps (the dense path computes one step matrix
-    per combination: as PWM does, few combinations)."""
-    patterns = rng.random((-(-steps // hold), rooms)) < 0.4
-    return np.repeat(patterns, hold, axis=0)[:steps]
-
-
-def run_plant(plant: ThermalPlant, valves: np.ndarray):
-    rooms = valves.shape[1]
-    stored0 = plant.room_stored_energy_j()
-    flows = {name: np.zeros(rooms) for name in FLOW_NAMES}
-    states = []
-    for row in valves:
-        step = plant.step(row)
-        states.append(plant.state)
-        for name in FLOW_NAMES:
-            flows[name] += step.energy_flows_j[name]
-    return stored0, flows, np.array(states)
-
-
 @pytest.mark.parametrize("sparse", [False, True])
 def test_first_law_of_a_small_block(block, weather, monkeypatch, sparse):
     monkeypatch.setattr(plant_module, "SPARSE_STEPPING_ABOVE_ROOMS", 0 if sparse else 1000)
@@ -136,15 +117,10 @@ def test_first_law_of_a_small_block(block, weather, monkeypatch, sparse):
     assert (plant._sparse is not None) == sparse
     rng = np.random.default_rng(2)
     # Few combinations on the dense path: one matrix exponential each.
-    valves = held_valves(rng, 720, len(block.rooms), hold=30 if sparse else 180)
+    valves = held_valves(rng, 720, len(block.rooms), hold=30 if sparse else 180, open_share=0.4)
     stored0, flows, _ = run_plant(plant, valves)
-    change = plant.room_stored_energy_j() - stored0
-    inflow = sum(flows.values())
-    throughput = sum(np.abs(f) for f in flows.values())
-    assert np.all(throughput > 1e6)  # the check is not vacuous
-    np.testing.assert_allclose(change, inflow, rtol=0, atol=1e-9 * throughput.max())
     # The floors and party walls only move heat between the block's rooms.
-    assert abs(flows["walls"].sum()) < 1e-9 * np.abs(flows["walls"]).max()
+    assert_first_law(plant, stored0, flows)
     assert np.all(flows["adjacent_unit"] == 0.0)
     ground = [i for i, n in enumerate(block.room_names) if n.startswith("f1_")]
     assert np.all(flows["ground"][ground] != 0.0)
@@ -157,7 +133,7 @@ def test_a_block_steps_sparse():
 
 def test_sparse_steps_equal_the_dense_steps(block, weather, monkeypatch):
     rng = np.random.default_rng(4)
-    valves = held_valves(rng, 90, len(block.rooms), hold=30)
+    valves = held_valves(rng, 90, len(block.rooms), hold=30, open_share=0.4)
     monkeypatch.setattr(plant_module, "SPARSE_STEPPING_ABOVE_ROOMS", 1000)
     dense = run_plant(ThermalPlant(block, weather, START), valves)
     monkeypatch.setattr(plant_module, "SPARSE_STEPPING_ABOVE_ROOMS", 0)

@@ -4,6 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from plant_checks import assert_first_law, held_valves, run_plant
 
 from buildmpc_ros.core.building import (
     BuildingConfig,
@@ -14,7 +15,7 @@ from buildmpc_ros.core.building import (
     default_building,
 )
 from buildmpc_ros.core.constructions import Construction, Layer
-from buildmpc_ros.core.plant import FLOW_NAMES, ThermalPlant, internal_gains_w
+from buildmpc_ros.core.plant import ThermalPlant, internal_gains_w
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, Forecast
 from buildmpc_ros.core.weather import constant_weather, default_weather
 
@@ -81,29 +82,13 @@ def no_sky(weather):
     return dataclasses.replace(weather, sky_temperature_c=weather.ambient_c.copy())
 
 
-def random_valves(rng, n, rooms, hold=7):
-    """Valve states switching every ``hold`` steps."""
-    blocks = rng.random((n // hold + 1, rooms)) < 0.5
-    return np.repeat(blocks, hold, axis=0)[:n]
-
-
 def test_first_law_over_days_with_switching(weather):
     plant = ThermalPlant(default_building(), weather, START, seed=3)
     n = 3 * 1440
-    valves = random_valves(np.random.default_rng(1), n, 3)
-    stored0 = plant.room_stored_energy_j()
-    flows = {name: np.zeros(3) for name in FLOW_NAMES}
-    for k in range(n):
-        step = plant.step(valves[k])
-        for name in FLOW_NAMES:
-            flows[name] += step.energy_flows_j[name]
-    change = plant.room_stored_energy_j() - stored0
-    inflow = sum(flows.values())
-    throughput = sum(np.abs(f) for f in flows.values())
-    assert np.all(throughput > 1e6)  # the check is not vacuous
-    np.testing.assert_allclose(change, inflow, rtol=0, atol=1e-9 * throughput.max())
+    stored0, flows, _ = run_plant(plant, held_valves(np.random.default_rng(1), n, 3))
     # Internal walls only move heat between rooms; sums of gains are what went in.
-    assert abs(flows["walls"].sum()) < 1e-9 * np.abs(flows["walls"]).max()
+    inflow = assert_first_law(plant, stored0, flows)
+    throughput = sum(np.abs(f) for f in flows.values())
     assert flows["hydronic"].sum() > 0 and np.all(flows["ambient"] < 0)
     assert plant.stored_energy_j() - stored0.sum() == pytest.approx(
         inflow.sum(), abs=1e-6 * throughput.max()
@@ -268,7 +253,7 @@ def test_mode_switches_with_running_mean(weather):
 def test_seeds_change_only_the_noise(weather):
     b = default_building()
     n = 600
-    valves = random_valves(np.random.default_rng(5), n, 3)
+    valves = held_valves(np.random.default_rng(5), n, 3)
     runs = {}
     for seed in (1, 1, 2):
         plant = ThermalPlant(b, weather, START, seed=seed)
@@ -406,7 +391,7 @@ def warmed_up_pair(weather, start=START):
         ThermalPlant(quiet(default_building()), weather, start, initial_temperature_c=19.0)
         for _ in range(2)
     ]
-    valves = random_valves(np.random.default_rng(2), 300, 3)
+    valves = held_valves(np.random.default_rng(2), 300, 3)
     for plant in plants:
         for v in valves:
             plant.step(v)
