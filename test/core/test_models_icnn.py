@@ -249,7 +249,7 @@ def test_invalid_hyperparameters():
 # -- NumPy plan model (what the MPC solver evaluates) -----------------------------------------
 @pytest.mark.parametrize("mode", [MODE_HEATING, MODE_COOLING])
 def test_plan_model_equals_the_torch_prediction_and_its_jacobian(data, fitted, mode):
-    from buildmpc_ros.core.mpc.convex import evaluate_with_jacobian
+    from buildmpc_ros.core.mpc.plan_models import evaluate_with_jacobian
 
     model, _ = fitted
     t0, n = (300, 8) if mode == MODE_HEATING else (700, 8)

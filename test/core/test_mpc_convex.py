@@ -1,4 +1,5 @@
-"""Tests of the ICNN MPC solver (buildmpc_ros.core.mpc.convex).
+"""Tests of the ICNN MPC solver (buildmpc_ros.core.mpc.convex) and of the torch plan models it
+evaluates (buildmpc_ros.core.mpc.plan_models).
 
 References, all independent of the solver under test: CVXOPT's QP solver for linear models,
 a scalar root-finder for separable models, CVXOPT's convex nonlinear solver (``solvers.cp``,
@@ -18,12 +19,11 @@ from cvxopt import solvers
 from scipy.optimize import brentq, minimize
 from torch.nn import functional as F  # noqa: N812 - the usual torch alias
 
-from buildmpc_ros.core.mpc.convex import (
+from buildmpc_ros.core.mpc.convex import ConvexMpcSolver, solve_with_cobyla
+from buildmpc_ros.core.mpc.plan_models import (
     JACOBIAN_METHODS,
-    ConvexMpcSolver,
     evaluate_with_jacobian,
     fastest_jacobian_method,
-    solve_with_cobyla,
 )
 from buildmpc_ros.core.mpc.problem import MpcProblem, MpcWeights, evaluate_plan
 from buildmpc_ros.core.mpc.reference import solve_with_cvxopt, synthetic_prediction

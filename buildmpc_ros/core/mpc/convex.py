@@ -13,7 +13,8 @@ forms:
   3 rooms x 12 steps, against 50-150 ms with torch autograd, whose per-operation overhead
   dominates at this size);
 - any differentiable torch function ``predict(duty) -> temperature``; values and exact
-  Jacobians then come from torch autograd (:func:`evaluate_with_jacobian`).
+  Jacobians then come from torch autograd
+  (:func:`~buildmpc_ros.core.mpc.plan_models.evaluate_with_jacobian`).
 
 The network is convex and non-decreasing in its
 *signed* actuator input: in heating mode it is fed ``+duty``, so the temperature is convex and
@@ -79,7 +80,6 @@ evaluation at N·R ≈ 36 and needs hundreds to thousands of evaluations.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -88,6 +88,14 @@ import torch
 from scipy.optimize import minimize
 from threadpoolctl import ThreadpoolController
 
+from buildmpc_ros.core.mpc.plan_models import (
+    JACOBIAN_METHODS,
+    CachedPlanModel,
+    EvaluationTimeError,
+    TorchPredict,
+    as_plan_model,
+    checked_temperature,
+)
 from buildmpc_ros.core.mpc.problem import (
     STATUS_FAILED,
     STATUS_INACCURATE,
@@ -103,18 +111,7 @@ from buildmpc_ros.core.mpc.problem import (
 )
 from buildmpc_ros.core.mpc.qp import shift_plan
 
-__all__ = [
-    "JACOBIAN_METHODS",
-    "ConvexMpcSolver",
-    "fastest_jacobian_method",
-    "TorchPredict",
-    "evaluate_with_jacobian",
-    "solve_with_cobyla",
-]
-
-#: ``predict(duty (N, R) tensor) -> temperature (N, R) tensor``, °C.
-TorchPredict = Callable[[torch.Tensor], torch.Tensor]
-
+__all__ = ["ConvexMpcSolver", "solve_with_cobyla"]
 
 _THREADPOOLS: ThreadpoolController | None = None
 
@@ -129,140 +126,6 @@ def _one_blas_thread() -> Any:
     if _THREADPOOLS is None:
         _THREADPOOLS = ThreadpoolController()
     return _THREADPOOLS.limit(limits=1, user_api="blas")
-
-
-class _TimeLimitError(Exception):
-    """Raised inside an optimiser's callback when the wall-time budget is spent."""
-
-
-JACOBIAN_METHODS = ("vmap", "loop")
-
-
-def evaluate_with_jacobian(
-    predict: TorchPredict,
-    duty: np.ndarray,
-    dtype: torch.dtype = torch.float64,
-    method: str = "vmap",
-) -> tuple[np.ndarray, np.ndarray]:
-    """Evaluate the model and its exact Jacobian with reverse-mode autograd.
-
-    Parameters
-    ----------
-    predict : callable
-        ``predict(duty (N, R) tensor) -> (N, R) tensor`` of temperatures, °C.
-    duty : (N, R) array
-        Duty plan.
-    dtype : torch.dtype
-        Dtype of the tensor given to ``predict``.
-    method : {"vmap", "loop"}
-        ``"vmap"``: ``torch.func.jacrev``, all backward passes batched (fast for models made
-        of a few large tensor operations); ``"loop"``: ``torch.autograd.functional.jacobian``,
-        one forward pass and one backward pass per output (faster for models that are long
-        sequences of small operations, and works for modules that vmap cannot trace, to
-        which ``"vmap"`` falls back).
-
-    Returns
-    -------
-    temperature_c : (N, R) array
-    jacobian : (N, R, N, R) array
-        ``jacobian[k, i, j, m] = d temperature[k, i] / d duty[j, m]``, K per unit duty.
-    """
-    if method not in JACOBIAN_METHODS:
-        raise ValueError(f"method must be one of {JACOBIAN_METHODS}, got {method!r}")
-    duty = np.asarray(duty, dtype=float)
-    x = torch.as_tensor(duty, dtype=dtype)
-
-    def with_value(u: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        y = predict(u)
-        return y, y.detach()
-
-    jac = None
-    if method == "vmap":
-        try:
-            jac, value = torch.func.jacrev(with_value, has_aux=True)(x)
-        except (RuntimeError, NotImplementedError):
-            # Not functorch-compatible (in-place writes into fresh tensors, .item(), ...).
-            jac = None
-    if jac is None:
-        value = predict(x).detach()
-        jac = torch.autograd.functional.jacobian(predict, x)
-    value_np = value.detach().cpu().numpy().astype(float)
-    jac_np = jac.detach().cpu().numpy().astype(float)
-    if value_np.shape != duty.shape or jac_np.shape != duty.shape + duty.shape:
-        raise ValueError(
-            f"predict must map a {duty.shape} duty plan to {duty.shape} temperatures, "
-            f"got {value_np.shape}"
-        )
-    return value_np, jac_np
-
-
-def fastest_jacobian_method(
-    predict: TorchPredict, duty: np.ndarray, dtype: torch.dtype = torch.float64
-) -> str:
-    """Time both Jacobian methods on ``predict`` at ``duty`` and return the faster one.
-
-    The vmap method is timed on its second call, after torch's one-time set-up.
-    """
-    start = time.perf_counter()
-    evaluate_with_jacobian(predict, duty, dtype, "loop")
-    loop_s = time.perf_counter() - start
-    evaluate_with_jacobian(predict, duty, dtype, "vmap")
-    start = time.perf_counter()
-    evaluate_with_jacobian(predict, duty, dtype, "vmap")
-    vmap_s = time.perf_counter() - start
-    return "vmap" if vmap_s <= loop_s else "loop"
-
-
-def _evaluate(predict: TorchPredict, duty: np.ndarray, dtype: torch.dtype) -> np.ndarray:
-    with torch.no_grad():
-        y = predict(torch.as_tensor(np.asarray(duty, dtype=float), dtype=dtype))
-    value = y.detach().cpu().numpy().astype(float)
-    if value.shape != np.shape(duty):
-        raise ValueError(
-            f"predict must map a {np.shape(duty)} duty plan to {np.shape(duty)} "
-            f"temperatures, got {value.shape}"
-        )
-    return value
-
-
-def _checked(value: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
-    value = np.asarray(value, dtype=float)
-    if value.shape != tuple(shape):
-        raise ValueError(
-            f"predict must map a {tuple(shape)} duty plan to {tuple(shape)} temperatures, "
-            f"got {value.shape}"
-        )
-    return value
-
-
-class _TorchPlanModel:
-    """A torch prediction function seen through the NumPy interface of a plan model."""
-
-    def __init__(
-        self, predict: TorchPredict, dtype: torch.dtype, solver: ConvexMpcSolver | None
-    ) -> None:
-        self.predict = predict
-        self.dtype = dtype
-        self.solver = solver  # keeps the Jacobian method chosen on the first solve
-
-    def value(self, duty: np.ndarray) -> np.ndarray:
-        return _evaluate(self.predict, duty, self.dtype)
-
-    def value_and_jacobian(self, duty: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if self.solver is None:
-            return evaluate_with_jacobian(self.predict, duty, self.dtype)
-        if self.solver.jacobian is None:
-            self.solver.jacobian = fastest_jacobian_method(self.predict, duty, self.dtype)
-        return evaluate_with_jacobian(self.predict, duty, self.dtype, self.solver.jacobian)
-
-
-def _plan_model(predict: Any, dtype: torch.dtype, solver: ConvexMpcSolver | None) -> Any:
-    """``predict`` itself when it evaluates in NumPy (an ICNN plan model), else an adapter."""
-    if callable(getattr(predict, "value_and_jacobian", None)) and callable(
-        getattr(predict, "value", None)
-    ):
-        return predict
-    return _TorchPlanModel(predict, dtype, solver)
 
 
 def _half_duty(problem: MpcProblem) -> np.ndarray:
@@ -332,7 +195,7 @@ class _SlackProblem:
         nr = self.rooms_steps
         return np.concatenate([2.0 * self.input_weight * x[:nr] / self.slack_weight, np.ones(nr)])
 
-    def exact_constraints(self, model: _CachedPlanModel, x: np.ndarray) -> np.ndarray:
+    def exact_constraints(self, model: CachedPlanModel, x: np.ndarray) -> np.ndarray:
         """The comfort constraints on the true prediction, >= 0 where met, K."""
         y, eps = model.value(x), x[self.rooms_steps :]
         return np.concatenate(
@@ -340,7 +203,7 @@ class _SlackProblem:
         )
 
     def linearised_constraints(
-        self, model: _CachedPlanModel, lin_u: np.ndarray, lin_y: np.ndarray, lin_j: np.ndarray
+        self, model: CachedPlanModel, lin_u: np.ndarray, lin_y: np.ndarray, lin_j: np.ndarray
     ) -> list[dict[str, Any]]:
         """SLSQP's constraints of one convex-concave subproblem.
 
@@ -372,67 +235,6 @@ class _SlackProblem:
                 }
             )
         return constraints
-
-
-class _CachedPlanModel:
-    """A plan model evaluated on ``x = [duty, slack]``, each result kept for its point.
-
-    SLSQP asks for values at trial points and Jacobians at accepted points, separately and
-    repeatedly at the same point: both are cached (the last point of each), and a value is
-    never computed by differentiating.
-
-    Parameters
-    ----------
-    plan_model : plan model
-        ``value(duty (N, R)) -> (N, R)`` °C and ``value_and_jacobian``.
-    horizon, rooms : int
-        N and R.
-    deadline : float or None
-        ``time.perf_counter()`` after which a new evaluation raises ``_TimeLimitError``.
-    """
-
-    def __init__(self, plan_model: Any, horizon: int, rooms: int, deadline: float | None) -> None:
-        self.plan_model = plan_model
-        self.shape = (horizon, rooms)
-        self.rooms_steps = horizon * rooms
-        self.deadline = deadline
-        self._values: dict[bytes, np.ndarray] = {}
-        self._jacobians: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-
-    def _check_time(self) -> None:
-        if self.deadline is not None and time.perf_counter() > self.deadline:
-            raise _TimeLimitError
-
-    def value(self, x: np.ndarray) -> np.ndarray:
-        """The prediction (N*R,) °C at the duty part of ``x``."""
-        key = x[: self.rooms_steps].tobytes()
-        if key in self._jacobians:
-            return self._jacobians[key][0]
-        if key not in self._values:
-            self._check_time()
-            self._values.clear()
-            plan = x[: self.rooms_steps].reshape(self.shape)
-            self._values[key] = _checked(self.plan_model.value(plan), self.shape).ravel()
-        return self._values[key]
-
-    def value_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The prediction (N*R,) °C and its Jacobian (N*R, N*R) K per unit duty.
-
-        Raises
-        ------
-        FloatingPointError
-            When the model returns non-finite values.
-        """
-        nr = self.rooms_steps
-        key = x[:nr].tobytes()
-        if key not in self._jacobians:
-            self._check_time()
-            y, jac = self.plan_model.value_and_jacobian(x[:nr].reshape(self.shape))
-            if not (np.all(np.isfinite(y)) and np.all(np.isfinite(jac))):
-                raise FloatingPointError("model returned non-finite values")
-            self._jacobians.clear()
-            self._jacobians[key] = (y.ravel(), jac.reshape(nr, nr))
-        return self._jacobians[key]
 
 
 @dataclass
@@ -555,7 +357,7 @@ class ConvexMpcSolver:
         initial_duty: np.ndarray | None,
     ) -> MpcSolution:
         n, r = self.horizon, self.rooms
-        plan_model = _plan_model(predict, self.dtype, self)
+        plan_model = as_plan_model(predict, self.dtype, self)
         if (problem.horizon, problem.rooms) != (n, r):
             raise ValueError(
                 f"problem is for (N, R) = ({problem.horizon}, {problem.rooms}), "
@@ -566,11 +368,11 @@ class ConvexMpcSolver:
         start = time.perf_counter()
         deadline = None if self.time_limit_s is None else start + self.time_limit_s
         duty = clip_duty(self._start_plan(problem, warm_start, initial_duty), problem)
-        model = _CachedPlanModel(plan_model, n, r, deadline)
+        model = CachedPlanModel(plan_model, n, r, deadline)
         outcome = _CcpOutcome(best_duty=duty)
         try:
             self._iterate(model, slack_problem, problem, weights, outcome)
-        except _TimeLimitError:
+        except EvaluationTimeError:
             outcome.status = STATUS_TIME_LIMIT
             outcome.texts.append("time limit reached")
         except FloatingPointError as error:
@@ -608,7 +410,7 @@ class ConvexMpcSolver:
 
     def _iterate(
         self,
-        model: _CachedPlanModel,
+        model: CachedPlanModel,
         slack_problem: _SlackProblem,
         problem: MpcProblem,
         weights: MpcWeights,
@@ -623,7 +425,7 @@ class ConvexMpcSolver:
 
         Raises
         ------
-        _TimeLimitError
+        EvaluationTimeError
             When the time budget runs out during a model evaluation.
         FloatingPointError
             When the model returns non-finite values.
@@ -685,7 +487,7 @@ class ConvexMpcSolver:
         iterations: int,
         elapsed: float,
     ) -> MpcSolution:
-        temperature = _checked(plan_model.value(duty), duty.shape)
+        temperature = checked_temperature(plan_model.value(duty), duty.shape)
         if not np.all(np.isfinite(temperature)):
             status = STATUS_FAILED
         slack, objective = evaluate_plan(duty, temperature, problem, weights)
@@ -756,10 +558,10 @@ def solve_with_cobyla(
             raise ValueError(f"initial_duty must have shape ({n}, {r}), got {u0.shape}")
     u0 = clip_duty(u0, problem)
     start = time.perf_counter()
-    plan_model = _plan_model(predict, dtype, None)
-    y0 = _checked(plan_model.value(u0), (n, r))
+    plan_model = as_plan_model(predict, dtype, None)
+    y0 = checked_temperature(plan_model.value(u0), (n, r))
     slack0, _ = evaluate_plan(u0, y0, problem, weights)
-    model = _CachedPlanModel(plan_model, n, r, None)
+    model = CachedPlanModel(plan_model, n, r, None)
     status = STATUS_OPTIMAL
     try:
         with _one_blas_thread():
@@ -780,7 +582,7 @@ def solve_with_cobyla(
             status = STATUS_INACCURATE
     except FloatingPointError as error:  # pragma: no cover - depends on the model
         duty, text, iterations, status = u0, str(error), 0, STATUS_FAILED
-    temperature = _checked(plan_model.value(duty), (n, r))
+    temperature = checked_temperature(plan_model.value(duty), (n, r))
     if not np.all(np.isfinite(temperature)):
         status = STATUS_FAILED
     slack, objective = evaluate_plan(duty, temperature, problem, weights)
