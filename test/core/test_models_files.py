@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from two_rooms import two_room_dataset
 
 from buildmpc_ros.core.models.evaluation import make_model
 from buildmpc_ros.core.models.features import SITE_TOLERANCE_DEG, Site
@@ -26,36 +27,20 @@ SETTINGS = {
 
 
 def synthetic_dataset(rows: int = 500, seed: int = 0) -> Dataset:
-    rng = np.random.default_rng(seed)
-    t = 1.65e9 + STEP_S * np.arange(rows)
-    hour = np.mod(t, 86400.0) / 3600.0
-    ambient = 4 + 5 * np.sin(2 * np.pi * (hour - 9) / 24) + rng.normal(0, 1, rows)
-    ghi = np.clip(600 * np.sin(np.pi * (hour - 6) / 12), 0, None)
-    duty = rng.uniform(0, 1, (rows, 2)) * (rng.uniform(size=(rows, 2)) < 0.5)
-    energy = duty * np.array([1400.0, 900.0]) * STEP_S
-    temp = np.zeros((rows, 2))
-    temp[0] = 20.5
-    for k in range(rows - 1):
-        temp[k + 1] = (
-            temp[k]
-            + 0.05 * (ambient[k + 1] - temp[k])
-            + 0.02 * (temp[k, ::-1] - temp[k])
-            + 0.002 * ghi[k + 1] / 10
-            + energy[k] / 3.6e6
-            + rng.normal(0, 0.01, 2)
-        )
-    return Dataset(
-        room_names=list(ROOMS),
-        step_s=STEP_S,
-        time_s=t,
-        temperature_c=temp,
-        ambient_c=ambient,
-        ghi_w_m2=ghi,
-        energy_j=energy,
-        duty=duty,
-        supply_c=np.full(rows, 34.0),
-        mode=np.full(rows, MODE_HEATING),
-        neighbours={"living": ["bed"], "bed": ["living"]},
+    return two_room_dataset(
+        rows,
+        seed,
+        room_names=("living", "bed"),
+        start_s=1.65e9,
+        ambient_mean_c=4.0,
+        power_w=(1400.0, 900.0),
+        loss_per_step=0.05,
+        coupling_per_step=0.02,
+        solar_k_per_w_m2=2e-4,
+        heating_k_per_kwh=1.0,
+        noise_k=0.01,
+        initial_c=20.5,
+        supply_c=34.0,
     )
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from two_rooms import two_room_dataset
 
 from buildmpc_ros.core.models.evaluation import one_step_mse, open_loop_mse
 from buildmpc_ros.core.models.features import data_timelines, run_lengths
@@ -17,37 +18,15 @@ P_OPEN_W = np.array([1200.0, 900.0])
 def first_order_dataset(rows: int = 1200, seed: int = 0) -> Dataset:
     """Two neighbouring rooms, first-order physics with a heating gain that depends on the
     ambient temperature (so the leaves differ)."""
-    rng = np.random.default_rng(seed)
-    t = 1.6e9 + STEP_S * np.arange(rows)
-    hour = np.mod(t, 86400.0) / 3600.0
-    ambient = 5 + 5 * np.sin(2 * np.pi * (hour - 9) / 24) + rng.normal(0, 1, rows)
-    ghi = np.clip(700 * np.sin(np.pi * (hour - 6) / 12), 0, None)
-    duty = rng.uniform(0, 1, (rows, 2)) * (rng.uniform(size=(rows, 2)) < 0.5)
-    energy = duty * P_OPEN_W * STEP_S
-    temp = np.zeros((rows, 2))
-    temp[0] = 21.0
-    for k in range(rows - 1):
-        gain = 0.8 + 0.04 * (ambient[k + 1] - 5)
-        temp[k + 1] = (
-            temp[k]
-            + 0.05 * (ambient[k + 1] - temp[k])
-            + 0.03 * (temp[k, ::-1] - temp[k])
-            + 0.002 * ghi[k + 1] / 100
-            + gain * energy[k] / 3.6e6
-            + rng.normal(0, 0.01, 2)
-        )
-    return Dataset(
-        room_names=["a", "b"],
-        step_s=STEP_S,
-        time_s=t,
-        temperature_c=temp,
-        ambient_c=ambient,
-        ghi_w_m2=ghi,
-        energy_j=energy,
-        duty=duty,
-        supply_c=np.full(rows, 35.0),
-        mode=np.full(rows, MODE_HEATING),
-        neighbours={"a": ["b"], "b": ["a"]},
+    return two_room_dataset(
+        rows,
+        seed,
+        ghi_peak_w_m2=700.0,
+        power_w=tuple(P_OPEN_W),
+        loss_per_step=0.05,
+        solar_k_per_w_m2=2e-5,
+        heating_k_per_kwh=lambda ambient_c: 0.8 + 0.04 * (ambient_c - 5),
+        noise_k=0.01,
     )
 
 

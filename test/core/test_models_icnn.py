@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from two_rooms import two_room_dataset
 
 from buildmpc_ros.core.models.evaluation import one_step_mse
 from buildmpc_ros.core.models.icnn import ConvexNet, IcnnModel
@@ -17,38 +18,14 @@ P_OPEN_W = np.array([1500.0, 1000.0])
 def first_order_dataset(rows: int = 1000, seed: int = 0) -> Dataset:
     """Two neighbouring rooms with first-order physics; heating in the first half, cooling
     (negative energy) in the second."""
-    rng = np.random.default_rng(seed)
-    t = 1.6e9 + STEP_S * np.arange(rows)
-    hour = np.mod(t, 86400.0) / 3600.0
-    ambient = 10 + 6 * np.sin(2 * np.pi * (hour - 9) / 24) + rng.normal(0, 1, rows)
-    ghi = np.clip(700 * np.sin(np.pi * (hour - 6) / 12), 0, None)
-    mode = np.where(np.arange(rows) < rows // 2, MODE_HEATING, MODE_COOLING)
-    sign = np.where(mode == MODE_HEATING, 1.0, -1.0)[:, None]
-    duty = rng.uniform(0, 1, (rows, 2)) * (rng.uniform(size=(rows, 2)) < 0.5)
-    energy = sign * duty * P_OPEN_W * STEP_S
-    temp = np.zeros((rows, 2))
-    temp[0] = 21.0
-    for k in range(rows - 1):
-        temp[k + 1] = (
-            temp[k]
-            + 0.06 * (ambient[k + 1] - temp[k])
-            + 0.03 * (temp[k, ::-1] - temp[k])
-            + 0.3 * ghi[k + 1] / 1000
-            + 1.2 * energy[k] / 3.6e6
-            + rng.normal(0, 0.005, 2)
-        )
-    return Dataset(
-        room_names=["a", "b"],
-        step_s=STEP_S,
-        time_s=t,
-        temperature_c=temp,
-        ambient_c=ambient,
-        ghi_w_m2=ghi,
-        energy_j=energy,
-        duty=duty,
-        supply_c=np.full(rows, 35.0),
-        mode=mode,
-        neighbours={"a": ["b"], "b": ["a"]},
+    return two_room_dataset(
+        rows,
+        seed,
+        ambient_mean_c=10.0,
+        ambient_swing_k=6.0,
+        ghi_peak_w_m2=700.0,
+        power_w=tuple(P_OPEN_W),
+        cooling_from_row=rows // 2,
     )
 
 

@@ -18,6 +18,7 @@ import torch
 from cvxopt import solvers
 from scipy.optimize import brentq, minimize
 from torch.nn import functional as F  # noqa: N812 - the usual torch alias
+from two_rooms import two_room_dataset
 
 from buildmpc_ros.core.mpc.convex import ConvexMpcSolver, solve_with_cobyla
 from buildmpc_ros.core.mpc.plan_models import (
@@ -444,46 +445,10 @@ def test_solver_rejects_wrong_problem_shape() -> None:
 ICNN_STEP_S = 1800.0
 
 
-def _two_room_history(rows: int = 700, seed: int = 0):
-    """Two neighbouring rooms with first-order physics under random heating."""
-    from buildmpc_ros.core.types import Dataset
-
-    rng = np.random.default_rng(seed)
-    t = 1.6e9 + ICNN_STEP_S * np.arange(rows)
-    hour = np.mod(t, 86400.0) / 3600.0
-    ambient = 5 + 5 * np.sin(2 * np.pi * (hour - 9) / 24) + rng.normal(0, 1, rows)
-    ghi = np.clip(600 * np.sin(np.pi * (hour - 6) / 12), 0, None)
-    duty = rng.uniform(0, 1, (rows, 2)) * (rng.uniform(size=(rows, 2)) < 0.6)
-    energy = duty * np.array([1500.0, 1000.0]) * ICNN_STEP_S
-    temp = np.zeros((rows, 2))
-    temp[0] = 21.0
-    for k in range(rows - 1):
-        temp[k + 1] = (
-            temp[k]
-            + 0.06 * (ambient[k + 1] - temp[k])
-            + 0.03 * (temp[k, ::-1] - temp[k])
-            + 0.3 * ghi[k + 1] / 1000
-            + 1.2 * energy[k] / 3.6e6
-            + rng.normal(0, 0.005, 2)
-        )
-    return Dataset(
-        room_names=["a", "b"],
-        step_s=ICNN_STEP_S,
-        time_s=t,
-        temperature_c=temp,
-        ambient_c=ambient,
-        ghi_w_m2=ghi,
-        energy_j=energy,
-        duty=duty,
-        supply_c=np.full(rows, 35.0),
-        mode=np.full(rows, MODE_HEATING),
-        neighbours={"a": ["b"], "b": ["a"]},
-    )
-
-
 @pytest.fixture(scope="module")
 def icnn_history():
-    return _two_room_history()
+    """Two neighbouring rooms with first-order physics under random heating."""
+    return two_room_dataset(700, open_share=0.6)
 
 
 @pytest.fixture(scope="module", params=["picnn", "ficnn"])
