@@ -149,7 +149,6 @@ def _daqp(qp: QpData, warm_x: np.ndarray | None, time_left_s: float) -> _Attempt
     if model is not None:
         # Same P and A as the QP this model last solved: only the bounds are new, and DAQP
         # starts from the active set of that solve.
-        model.update(bupper=upper, blower=lower)
         if model.update(bupper=upper, blower=lower) >= 0:
             x, _, flag, info = model.solve()
             iterations = int(info["iterations"])
