@@ -104,7 +104,7 @@ def local_hour(
     ``utc_offset_h``, when given, is a fixed offset east of UTC and overrides ``timezone``.
     """
     time = np.asarray(time_s, dtype=float)
-    if not np.all(np.isfinite(time)):
+    if not np.isfinite(time).all():
         raise ValueError("time_s must be finite")
     flat = time.ravel()
     if utc_offset_h is not None:

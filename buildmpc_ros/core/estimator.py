@@ -23,7 +23,7 @@ def _design_flows(design_mass_flow_kg_s: np.ndarray) -> np.ndarray:
     flows = np.asarray(design_mass_flow_kg_s, dtype=float)
     if flows.ndim != 1 or flows.shape[0] == 0:
         raise ValueError(f"design_mass_flow_kg_s must be a non-empty 1-D array, got {flows.shape}")
-    if not np.all(np.isfinite(flows)) or np.any(flows <= 0.0):
+    if not np.isfinite(flows).all() or np.any(flows <= 0.0):
         raise ValueError(f"design_mass_flow_kg_s must be positive and finite, got {flows}")
     return flows
 
@@ -34,7 +34,7 @@ def _valve_opening(valve_open: np.ndarray, rooms: int) -> np.ndarray:
     if opening.shape != (rooms,):
         raise ValueError(f"valve_open must have shape ({rooms},), got {opening.shape}")
     opening = opening.astype(float)
-    if not np.all(np.isfinite(opening)) or np.any((opening < 0.0) | (opening > 1.0)):
+    if not np.isfinite(opening).all() or np.any((opening < 0.0) | (opening > 1.0)):
         raise ValueError(f"valve_open must be booleans or openings in [0, 1], got {valve_open}")
     return opening
 

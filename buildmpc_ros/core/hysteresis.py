@@ -94,7 +94,7 @@ class Hysteresis:
                 f"setpoint_c must be a scalar or shape ({rooms},), got {setpoint.shape}"
             )
         setpoint = np.broadcast_to(setpoint, (rooms,))
-        if not np.all(np.isfinite(setpoint)):
+        if not np.isfinite(setpoint).all():
             raise ValueError(f"setpoint_c must be finite, got {setpoint_c}")
         mode = _check_mode(mode)
         if mode != self.mode:

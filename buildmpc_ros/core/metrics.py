@@ -30,7 +30,7 @@ def _time(time_s: np.ndarray) -> np.ndarray:
     time = np.asarray(time_s, dtype=float)
     if time.ndim != 1 or time.size == 0:
         raise ValueError(f"time_s must be a non-empty 1-D array, got shape {time.shape}")
-    if not np.all(np.isfinite(time)) or np.any(np.diff(time) <= 0.0):
+    if not np.isfinite(time).all() or np.any(np.diff(time) <= 0.0):
         raise ValueError("time_s must be finite and strictly increasing")
     return time
 
@@ -59,7 +59,7 @@ def _inputs(
     samples, rooms = temperature.shape
     lower = _per_room("lower_c", lower_c, samples, rooms)
     upper = _per_room("upper_c", upper_c, samples, rooms)
-    if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
+    if not (np.isfinite(lower).all() and np.isfinite(upper).all()):
         raise ValueError("comfort bounds must be finite")
     if np.any(lower > upper):
         raise ValueError("lower_c must not exceed upper_c")
@@ -455,7 +455,7 @@ def fit_degree_solar_days(
             "daily_energy_kwh, daily_mean_ambient_c and daily_ghi_kwh_m2 must be 1-D of the "
             f"same length, got {energy.shape}, {ambient.shape}, {irradiation.shape}"
         )
-    if not all(np.all(np.isfinite(a)) for a in (energy, ambient, irradiation)):
+    if not all(np.isfinite(a).all() for a in (energy, ambient, irradiation)):
         raise ValueError("daily inputs must be finite")
     if energy.shape[0] < 3:
         raise ValueError(f"need at least 3 days for 3 coefficients, got {energy.shape[0]}")

@@ -272,7 +272,7 @@ class ThermalPlant:
             raise ValueError(
                 f"solar_gain_factor must be a float or shape ({R},), got {value.shape}"
             )
-        if not (np.all(np.isfinite(value)) and np.all(value >= 0.0)):
+        if not (np.isfinite(value).all() and np.all(value >= 0.0)):
             raise ValueError(f"solar_gain_factor must be finite and >= 0, got {factor}")
         self._solar_gain_factor = float(value) if value.shape == () else value.copy()
 

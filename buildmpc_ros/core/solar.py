@@ -84,7 +84,7 @@ def sun_position(
         clockwise (90° = east, 180° = south), degrees.
     """
     time_s = np.asarray(time_s, dtype=float)
-    if not np.all(np.isfinite(time_s)):
+    if not np.isfinite(time_s).all():
         raise ValueError("time_s must be finite")
     for name, value in (("latitude_deg", latitude_deg), ("longitude_deg", longitude_deg)):
         if not np.isfinite(value):

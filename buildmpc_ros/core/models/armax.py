@@ -350,7 +350,7 @@ class ArmaxModel(DynamicsModel):
         )
         result = solver.solve(raise_error=False)
         phi = np.asarray(result.x, dtype=float)
-        if not str(result.info.status).startswith("solved") or not np.all(np.isfinite(phi)):
+        if not str(result.info.status).startswith("solved") or not np.isfinite(phi).all():
             raise ValueError(f"stable ARMAX fit failed: OSQP status {result.info.status}")
         theta = np.maximum(phi / scale, np.where(np.isfinite(lower), 0.0, -np.inf))
         total = theta[ar].sum()
@@ -543,7 +543,7 @@ class ArmaxModel(DynamicsModel):
             )
         model._restore_common(description, arrays)
         model.theta = require_array(arrays, "armax.theta", (model.rooms, model.columns)).copy()
-        if not np.all(np.isfinite(model.theta)):
+        if not np.isfinite(model.theta).all():
             raise ValueError("ARMAX coefficients must be finite")
         model._fitted = True
         return model

@@ -243,7 +243,7 @@ class DynamicsModel(ABC):
         duty = np.asarray(duty, dtype=float)
         if duty.shape != (horizon, self.rooms):
             raise ValueError(f"duty must have shape ({horizon}, {self.rooms}), got {duty.shape}")
-        if not np.all(np.isfinite(duty)):
+        if not np.isfinite(duty).all():
             raise ValueError("duty must be finite")
         return duty
 

@@ -227,7 +227,7 @@ class ActuatorEncoder:
 def _check_mode(mode: np.ndarray | int) -> np.ndarray:
     mode = np.asarray(mode)
     if mode.dtype.kind not in "iu":
-        if not np.all(np.isfinite(mode)) or not np.all(mode == np.round(mode)):
+        if not np.isfinite(mode).all() or not np.all(mode == np.round(mode)):
             raise ValueError("mode must be integer MODE_OFF, MODE_HEATING or MODE_COOLING")
         mode = mode.astype(np.int64)
     if np.any((mode < MODE_OFF) | (mode > MODE_COOLING)):
@@ -554,26 +554,26 @@ def history_timeline(
             f"forecast starts at {forecast.time_s[0]}, not at the last history row {t0}"
         )
     temperature = h.temperature_c
-    if not np.all(np.isfinite(temperature)):
+    if not np.isfinite(temperature).all():
         raise ValueError(f"history temperatures of the last {rows} rows contain NaN")
     # Past steps -P..-1 start at rows 0..P-1 and their means are stored in rows 1..P.
     past_ambient = h.ambient_c[1:]
     past_ghi = h.ghi_w_m2[1:]
-    if not (np.all(np.isfinite(past_ambient)) and np.all(np.isfinite(past_ghi))):
+    if not (np.isfinite(past_ambient).all() and np.isfinite(past_ghi).all()):
         raise ValueError("history ambient_c/ghi_w_m2 contain NaN in the rows the model reads")
     past_input = encoder.encode(
         h.energy_j[:-1], h.duty[:-1], h.supply_c[:-1], h.mode[:-1], temperature[:-1]
     )
-    if not np.all(np.isfinite(past_input)):
+    if not np.isfinite(past_input).all():
         raise ValueError(
             f"history actuator data ({encoder.kind}) contain NaN in the rows the model reads"
         )
-    if not (np.all(np.isfinite(forecast.ambient_c)) and np.all(np.isfinite(forecast.ghi_w_m2))):
+    if not (np.isfinite(forecast.ambient_c).all() and np.isfinite(forecast.ghi_w_m2).all()):
         raise ValueError("forecast contains NaN")
     mid = np.concatenate([h.time_s[:-1] + 0.5 * h.step_s, forecast.time_s + 0.5 * forecast.step_s])
     ghi = np.concatenate([past_ghi, forecast.ghi_w_m2])
     gain = encoder.gain(forecast.mode, forecast.supply_c, temperature[-1][None])
-    if not np.all(np.isfinite(gain)):
+    if not np.isfinite(gain).all():
         raise ValueError(
             f"no actuator gain for mode {forecast.mode}: the model was fitted without open "
             "valves in this mode, or the supply temperature is not finite"

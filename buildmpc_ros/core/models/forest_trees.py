@@ -122,7 +122,7 @@ class TreeArrays:
             raise ValueError(f"forest {prefix}: malformed tree structure")
         if np.any(~is_leaf & ((feature < 0) | (feature >= features))):
             raise ValueError(f"forest {prefix}: split feature out of range")
-        if not np.all(np.isfinite(threshold)) or not np.all(np.isfinite(leaf_coef)):
+        if not np.isfinite(threshold).all() or not np.isfinite(leaf_coef).all():
             raise ValueError(f"forest {prefix}: thresholds and coefficients must be finite")
         if np.any(is_leaf & ((leaf_index < 0) | (leaf_index >= leaf_coef.shape[0]))):
             raise ValueError(f"forest {prefix}: leaf without coefficients")

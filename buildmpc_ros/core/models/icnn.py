@@ -613,7 +613,7 @@ class IcnnModel(DynamicsModel):
                 raise ValueError(f"ICNN of room {room!r} has non-finite weights")
             model.nets.append(net)
             logits = require_array(arrays, f"icnn.{i}.coupling_logits", (3,))
-            if not np.all(np.isfinite(logits)):
+            if not np.isfinite(logits).all():
                 raise ValueError(f"ICNN couplings of room {room!r} are not finite")
             model.coupling_logits.append(torch.as_tensor(logits.copy(), dtype=DTYPE))
             shapes = {
@@ -627,7 +627,7 @@ class IcnnModel(DynamicsModel):
             scales = {}
             for key, shape in shapes.items():
                 array = require_array(arrays, f"icnn.{i}.scale.{key}", shape)
-                if not np.all(np.isfinite(array)):
+                if not np.isfinite(array).all():
                     raise ValueError(f"ICNN scaling {key!r} of room {room!r} is not finite")
                 if key.endswith("scale") and np.any(array <= 0):
                     raise ValueError(f"ICNN scaling {key!r} of room {room!r} must be positive")

@@ -447,7 +447,7 @@ class MpcController:
             return f"solver returned a plan of shape {duty.shape}"
         if not solution.usable:
             return f"solver status {solution.status} ({solution.status_text})"
-        if not np.all(np.isfinite(duty[0])):
+        if not np.isfinite(duty[0]).all():
             return "solver returned NaN"
         return ""
 
@@ -483,9 +483,7 @@ class MpcController:
                     f"forecast covers {forecast.horizon} steps, the horizon is "
                     f"{self.config.horizon}"
                 )
-            if not (
-                np.all(np.isfinite(forecast.ambient_c)) and np.all(np.isfinite(forecast.ghi_w_m2))
-            ):
+            if not (np.isfinite(forecast.ambient_c).all() and np.isfinite(forecast.ghi_w_m2).all()):
                 return "forecast contains non-finite values"
         return ""
 

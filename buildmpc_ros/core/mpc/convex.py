@@ -458,7 +458,7 @@ class ConvexMpcSolver:
             cand = clip_duty(result.x[:nr].reshape(n, r), problem)
             cand_x = np.concatenate([cand.ravel(), np.zeros(nr)])
             cand_y = model.value(cand_x)
-            if not np.all(np.isfinite(cand_y)):
+            if not np.isfinite(cand_y).all():
                 raise FloatingPointError("model returned non-finite values")
             _, cand_obj = evaluate_plan(cand, cand_y.reshape(n, r), problem, weights)
             if cand_obj >= best_obj:
@@ -488,7 +488,7 @@ class ConvexMpcSolver:
         elapsed: float,
     ) -> MpcSolution:
         temperature = checked_temperature(plan_model.value(duty), duty.shape)
-        if not np.all(np.isfinite(temperature)):
+        if not np.isfinite(temperature).all():
             status = STATUS_FAILED
         slack, objective = evaluate_plan(duty, temperature, problem, weights)
         if status in (STATUS_OPTIMAL, STATUS_INACCURATE):
@@ -583,7 +583,7 @@ def solve_with_cobyla(
     except FloatingPointError as error:  # pragma: no cover - depends on the model
         duty, text, iterations, status = u0, str(error), 0, STATUS_FAILED
     temperature = checked_temperature(plan_model.value(duty), (n, r))
-    if not np.all(np.isfinite(temperature)):
+    if not np.isfinite(temperature).all():
         status = STATUS_FAILED
     slack, objective = evaluate_plan(duty, temperature, problem, weights)
     return MpcSolution(

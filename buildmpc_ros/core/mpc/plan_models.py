@@ -213,7 +213,7 @@ class CachedPlanModel:
         if key not in self._jacobians:
             self._check_time()
             y, jac = self.plan_model.value_and_jacobian(x[:nr].reshape(self.shape))
-            if not (np.all(np.isfinite(y)) and np.all(np.isfinite(jac))):
+            if not (np.isfinite(y).all() and np.isfinite(jac).all()):
                 raise FloatingPointError("model returned non-finite values")
             self._jacobians.clear()
             self._jacobians[key] = (y.ravel(), jac.reshape(nr, nr))

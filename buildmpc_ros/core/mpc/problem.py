@@ -58,7 +58,7 @@ class MpcWeights:
         values = np.atleast_1d(np.asarray(self.input_weight, dtype=float))
         if values.ndim != 1 or values.size == 0:
             raise ValueError(f"input_weight must be a scalar or a 1-D sequence, got {values}")
-        if not np.all(np.isfinite(values)) or np.any(values < 0):
+        if not np.isfinite(values).all() or np.any(values < 0):
             raise ValueError(f"input_weight must be finite and >= 0, got {self.input_weight}")
         if not (np.isfinite(self.slack_weight) and self.slack_weight > 0):
             raise ValueError(f"slack_weight must be finite and > 0, got {self.slack_weight}")
@@ -198,8 +198,8 @@ class MpcSolution:
         """Whether the plan may be applied: a usable status and finite values."""
         return (
             self.status in USABLE_STATUSES
-            and bool(np.all(np.isfinite(self.duty)))
-            and bool(np.all(np.isfinite(self.temperature_c)))
+            and bool(np.isfinite(self.duty).all())
+            and bool(np.isfinite(self.temperature_c).all())
         )
 
 

@@ -284,7 +284,7 @@ class AffineMpcSolver:
         elapsed = time.perf_counter() - start
         status, text = self._status(result.info)
         x = np.asarray(result.x, dtype=float)
-        if x.shape != (2 * self._nr,) or not np.all(np.isfinite(x)):
+        if x.shape != (2 * self._nr,) or not np.isfinite(x).all():
             status = STATUS_FAILED
         plan = None
         if status in USABLE_STATUSES:
@@ -325,7 +325,7 @@ class AffineMpcSolver:
         check_solve_shapes(prediction, problem, n, r)
         gain = prediction.gain_c.reshape(n * r, n * r)
         offset = prediction.offset_c.ravel()
-        if not (np.all(np.isfinite(gain)) and np.all(np.isfinite(offset))):
+        if not (np.isfinite(gain).all() and np.isfinite(offset).all()):
             raise ValueError("prediction contains non-finite values")
         if np.any(gain[self._noncausal] != 0):
             raise ValueError("prediction is not causal: gain_c[k, :, j, :] != 0 for some j > k")

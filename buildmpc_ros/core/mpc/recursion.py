@@ -95,11 +95,11 @@ class RecursivePrediction:
 
     def is_finite(self) -> bool:
         return bool(
-            np.all(np.isfinite(self.free_c))
-            and np.all(np.isfinite(self.own_gain))
-            and np.all(np.isfinite(self.neighbour_gain))
-            and np.all(np.isfinite(self.input_gain))
-            and np.all(np.isfinite(self._dense_or_data()))
+            np.isfinite(self.free_c).all()
+            and np.isfinite(self.own_gain).all()
+            and np.isfinite(self.neighbour_gain).all()
+            and np.isfinite(self.input_gain).all()
+            and np.isfinite(self._dense_or_data()).all()
         )
 
     def structure_key(self) -> tuple:

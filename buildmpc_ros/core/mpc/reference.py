@@ -90,7 +90,7 @@ def solve_with_cvxopt(
     x = np.asarray(result["x"]).ravel() if result["x"] is not None else np.full(nx, np.nan)
     if text == "optimal":
         status = STATUS_OPTIMAL
-    elif np.all(np.isfinite(x)):
+    elif np.isfinite(x).all():
         status = STATUS_INACCURATE
     else:
         status = STATUS_FAILED
@@ -204,7 +204,7 @@ def _check(prediction: AffinePrediction, problem: MpcProblem) -> tuple[int, int]
             f"prediction is for (N, R) = ({prediction.horizon}, {prediction.rooms}) but the "
             f"problem is ({problem.horizon}, {problem.rooms})"
         )
-    if not (np.all(np.isfinite(prediction.offset_c)) and np.all(np.isfinite(prediction.gain_c))):
+    if not (np.isfinite(prediction.offset_c).all() and np.isfinite(prediction.gain_c).all()):
         raise ValueError("prediction contains non-finite values")
     return prediction.horizon, prediction.rooms
 

@@ -308,7 +308,7 @@ def solve_qp(
         text = attempt.text
         if attempt.x is not None:
             x = attempt.x
-            if x.shape == (qp.variables,) and np.all(np.isfinite(x)):
+            if x.shape == (qp.variables,) and np.isfinite(x).all():
                 violation = _violation(qp, x)
                 if violation <= FEASIBILITY_TOL:
                     texts.append(text)
@@ -460,7 +460,7 @@ class MpcQpSolver:
                 raise ValueError("prediction contains non-finite values")
             return
         gain = prediction.gain_c
-        if not (np.all(np.isfinite(gain)) and np.all(np.isfinite(prediction.offset_c))):
+        if not (np.isfinite(gain).all() and np.isfinite(prediction.offset_c).all()):
             raise ValueError("prediction contains non-finite values")
         steps = np.arange(n)
         if np.any(gain.transpose(0, 2, 1, 3)[steps[:, None] < steps[None, :]] != 0):
