@@ -33,6 +33,7 @@ linear function of the duty.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -312,7 +313,8 @@ def window_starts(data: Dataset, past: int, horizon: int) -> np.ndarray:
 def neighbour_matrix(
     room_names: list[str], neighbours: dict[str, list[str]]
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Averaging matrix of the neighbour temperatures.
+    """Averaging matrix of the neighbour temperatures (read-only arrays, computed once per
+    rooms and neighbours: the controller asks for it at every instant).
 
     Returns
     -------
@@ -321,13 +323,25 @@ def neighbour_matrix(
         for a room without neighbours).
     has_neighbours : (R,) bool array
     """
+    key = tuple(room_names), tuple((room, tuple(o)) for room, o in neighbours.items())
+    return _neighbour_matrix(*key)
+
+
+@functools.lru_cache(maxsize=32)
+def _neighbour_matrix(
+    room_names: tuple[str, ...], neighbours: tuple[tuple[str, tuple[str, ...]], ...]
+) -> tuple[np.ndarray, np.ndarray]:
+    room_names, neighbours = list(room_names), dict(neighbours)
     r = len(room_names)
     weights = np.zeros((r, r))
     for i, room in enumerate(room_names):
         others = [room_names.index(o) for o in dict.fromkeys(neighbours.get(room, [])) if o != room]
         if others:
             weights[i, others] = 1.0 / len(others)
-    return weights, weights.sum(axis=1) > 0
+    has_neighbours = weights.sum(axis=1) > 0
+    weights.setflags(write=False)
+    has_neighbours.setflags(write=False)
+    return weights, has_neighbours
 
 
 # ---------------------------------------------------------------------- solar and time
@@ -542,8 +556,9 @@ def history_timeline(
     if len(history) < rows:
         raise ValueError(f"history needs at least {rows} rows, got {len(history)}")
     h = history.select(slice(len(history) - rows, len(history)))
-    backward, _ = run_lengths(h.time_s, h.step_s)
-    if backward[-1] != past:
+    with np.errstate(invalid="ignore"):
+        steps_s = np.diff(h.time_s)
+    if not (np.abs(steps_s - h.step_s) <= _TIME_TOLERANCE * h.step_s).all():
         raise ValueError(f"the last {rows} history rows must follow each other by step_s")
     n = forecast.horizon
     if n < 1:
