@@ -4,11 +4,12 @@ stored under its key so that a rerun computes only what is missing.
 ``study``, ``compare``, ``faults`` and ``validate`` describe their work as units, each a pure
 function of its inputs (configuration, seed, data digest) with a key made from them
 (:func:`buildmpc_ros.tools.common.digest`). :func:`run_units` runs the units that are not
-stored yet (``faults`` stores none: each run's fault record holds every raw step, so an
-interrupted fault study runs again from the start): in this process (``--jobs 1``), on a local cluster of ``--jobs`` worker processes,
-or on an existing cluster (``--scheduler ADDRESS``). The data the units share are sent to the
-workers once (scatter), a worker that dies has its units run elsewhere, and every worker runs
-torch and BLAS on ``--worker-threads`` threads (1: the same numbers on any number of workers).
+stored yet: in this process (``--jobs 1``), on a local cluster of ``--jobs`` worker
+processes, or on an existing cluster (``--scheduler ADDRESS``). ``faults`` stores none: each
+run's fault record holds every raw step, so an interrupted fault study runs again from the
+start. The data the units share are sent to the workers once (scatter), a worker that dies
+has its units run elsewhere, and every worker runs torch and BLAS on ``--worker-threads``
+threads (1: the same numbers on any number of workers).
 """
 
 from __future__ import annotations
