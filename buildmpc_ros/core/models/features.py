@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from buildmpc_ros.core.solar import sun_position, vertical_irradiance
+from buildmpc_ros.core.time_cache import make_room
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, MODE_OFF, Dataset, Forecast
 
 DAY_S = 86400.0
@@ -437,14 +438,12 @@ def _cached_elevation(time_bytes: bytes, site: Site) -> np.ndarray:
     keys = times.tolist()
     missing = np.array(sorted({t for t in keys if t not in cache}), dtype=float)
     if missing.size:
-        if len(cache) + missing.size > _ELEVATION_MAX:
-            cache.clear()
         spacing = np.diff(np.unique(times))
         step = float(spacing.min()) if spacing.size else 0.0
-        ahead = np.zeros(0)
-        if step > 0:
-            count = min(int(_AHEAD_S // step), _AHEAD_MAX)
-            ahead = missing[-1] + step * np.arange(1, count + 1)
+        count = min(int(_AHEAD_S // step), _AHEAD_MAX) if step > 0 else 0
+        if make_room(cache, float(times.min()), missing.size + count, _ELEVATION_MAX):
+            missing = np.unique(times)  # emptied: every time asked for is missing now
+        ahead = missing[-1] + step * np.arange(1, count + 1)
         query = np.concatenate([missing, ahead])
         elevation, _ = sun_position(query, site.latitude_deg, site.longitude_deg, site.altitude_m)
         cache.update(zip(query.tolist(), np.asarray(elevation, dtype=float).tolist(), strict=True))

@@ -18,6 +18,7 @@ from buildmpc_ros.core.config import LoopConfig
 from buildmpc_ros.core.history import DatasetBuilder
 from buildmpc_ros.core.mpc.controller import ControlDecision, ControllerConfig, MpcController
 from buildmpc_ros.core.mpc.problem import MpcProblem, MpcWeights
+from buildmpc_ros.core.time_cache import make_room
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, MODE_OFF, Forecast
 from buildmpc_ros.core.units import DAY_S
 
@@ -63,11 +64,10 @@ def _comfort_bounds(
     cache = _BOUNDS.setdefault((config.comfort, season), {})
     keys = ends_s.tolist()
     if any(t not in cache for t in keys):
-        if len(cache) > _BOUNDS_MAX:
-            cache.clear()
         count = max(int(_BOUNDS_AHEAD_S // config.step_s), len(keys))
         query = ends_s[0] + config.step_s * np.arange(count)
         query = np.unique(np.concatenate([ends_s, query]))
+        make_room(cache, float(query[0]), query.size, _BOUNDS_MAX)
         lower, upper = config.comfort.bounds(query, season)
         values = zip(
             np.asarray(lower, float).tolist(), np.asarray(upper, float).tolist(), strict=True
