@@ -55,6 +55,7 @@ def test_the_elevation_cache_stays_small_and_exact_over_a_year(monkeypatch):
 
 def test_the_comfort_bounds_cache_stays_small_over_a_year():
     config = LoopConfig()
+    policy._BOUNDS.clear()  # other tests' instants, ahead of these, would stay
     first = comfort_problem(config, START_S, MODE_HEATING)
     for step in range(0, 17520, 7):
         comfort_problem(config, START_S + config.step_s * step, MODE_HEATING)
