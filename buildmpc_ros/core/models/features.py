@@ -33,12 +33,14 @@ linear function of the duty.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from buildmpc_ros.core.solar import sun_position, vertical_irradiance
+from buildmpc_ros.core.time_cache import make_room
 from buildmpc_ros.core.types import MODE_COOLING, MODE_HEATING, MODE_OFF, Dataset, Forecast
 
 DAY_S = 86400.0
@@ -53,6 +55,11 @@ _MODE_SIGN = np.array([0.0, 1.0, -1.0])  # indexed by MODE_OFF, MODE_HEATING, MO
 _TIME_TOLERANCE = 1e-3  # fraction of a step within which two instants count as equal
 
 
+#: Largest difference of latitude or longitude, deg, between two places taken for the same
+#: site (another weather file or year of the same place): about 50 km.
+SITE_TOLERANCE_DEG = 0.5
+
+
 @dataclass(frozen=True)
 class Site:
     """Location of the building, for solar geometry."""
@@ -60,6 +67,17 @@ class Site:
     latitude_deg: float = 45.0
     longitude_deg: float = 8.0
     altitude_m: float = 250.0
+
+    def apart_deg(self, other: Site) -> float:
+        """Larger of the latitude and longitude differences to ``other``, deg (longitudes
+        compared across the date line)."""
+        dlat = abs(self.latitude_deg - other.latitude_deg)
+        dlon = abs((self.longitude_deg - other.longitude_deg + 180.0) % 360.0 - 180.0)
+        return max(dlat, dlon)
+
+    def same_site(self, other: Site) -> bool:
+        """Whether ``other`` is within :data:`SITE_TOLERANCE_DEG` of this site."""
+        return self.apart_deg(other) <= SITE_TOLERANCE_DEG
 
     def to_dict(self) -> dict[str, float]:
         return {
@@ -211,7 +229,7 @@ class ActuatorEncoder:
 def _check_mode(mode: np.ndarray | int) -> np.ndarray:
     mode = np.asarray(mode)
     if mode.dtype.kind not in "iu":
-        if not np.all(np.isfinite(mode)) or not np.all(mode == np.round(mode)):
+        if not np.isfinite(mode).all() or not np.all(mode == np.round(mode)):
             raise ValueError("mode must be integer MODE_OFF, MODE_HEATING or MODE_COOLING")
         mode = mode.astype(np.int64)
     if np.any((mode < MODE_OFF) | (mode > MODE_COOLING)):
@@ -296,7 +314,8 @@ def window_starts(data: Dataset, past: int, horizon: int) -> np.ndarray:
 def neighbour_matrix(
     room_names: list[str], neighbours: dict[str, list[str]]
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Averaging matrix of the neighbour temperatures.
+    """Averaging matrix of the neighbour temperatures (read-only arrays, computed once per
+    rooms and neighbours: the controller asks for it at every instant).
 
     Returns
     -------
@@ -305,13 +324,25 @@ def neighbour_matrix(
         for a room without neighbours).
     has_neighbours : (R,) bool array
     """
+    key = tuple(room_names), tuple((room, tuple(o)) for room, o in neighbours.items())
+    return _neighbour_matrix(*key)
+
+
+@functools.lru_cache(maxsize=32)
+def _neighbour_matrix(
+    room_names: tuple[str, ...], neighbours: tuple[tuple[str, tuple[str, ...]], ...]
+) -> tuple[np.ndarray, np.ndarray]:
+    room_names, neighbours = list(room_names), dict(neighbours)
     r = len(room_names)
     weights = np.zeros((r, r))
     for i, room in enumerate(room_names):
         others = [room_names.index(o) for o in dict.fromkeys(neighbours.get(room, [])) if o != room]
         if others:
             weights[i, others] = 1.0 / len(others)
-    return weights, weights.sum(axis=1) > 0
+    has_neighbours = weights.sum(axis=1) > 0
+    weights.setflags(write=False)
+    has_neighbours.setflags(write=False)
+    return weights, has_neighbours
 
 
 # ---------------------------------------------------------------------- solar and time
@@ -407,14 +438,12 @@ def _cached_elevation(time_bytes: bytes, site: Site) -> np.ndarray:
     keys = times.tolist()
     missing = np.array(sorted({t for t in keys if t not in cache}), dtype=float)
     if missing.size:
-        if len(cache) + missing.size > _ELEVATION_MAX:
-            cache.clear()
         spacing = np.diff(np.unique(times))
         step = float(spacing.min()) if spacing.size else 0.0
-        ahead = np.zeros(0)
-        if step > 0:
-            count = min(int(_AHEAD_S // step), _AHEAD_MAX)
-            ahead = missing[-1] + step * np.arange(1, count + 1)
+        count = min(int(_AHEAD_S // step), _AHEAD_MAX) if step > 0 else 0
+        if make_room(cache, float(times.min()), missing.size + count, _ELEVATION_MAX):
+            missing = np.unique(times)  # emptied: every time asked for is missing now
+        ahead = missing[-1] + step * np.arange(1, count + 1)
         query = np.concatenate([missing, ahead])
         elevation, _ = sun_position(query, site.latitude_deg, site.longitude_deg, site.altitude_m)
         cache.update(zip(query.tolist(), np.asarray(elevation, dtype=float).tolist(), strict=True))
@@ -526,8 +555,9 @@ def history_timeline(
     if len(history) < rows:
         raise ValueError(f"history needs at least {rows} rows, got {len(history)}")
     h = history.select(slice(len(history) - rows, len(history)))
-    backward, _ = run_lengths(h.time_s, h.step_s)
-    if backward[-1] != past:
+    with np.errstate(invalid="ignore"):
+        steps_s = np.diff(h.time_s)
+    if not (np.abs(steps_s - h.step_s) <= _TIME_TOLERANCE * h.step_s).all():
         raise ValueError(f"the last {rows} history rows must follow each other by step_s")
     n = forecast.horizon
     if n < 1:
@@ -538,26 +568,26 @@ def history_timeline(
             f"forecast starts at {forecast.time_s[0]}, not at the last history row {t0}"
         )
     temperature = h.temperature_c
-    if not np.all(np.isfinite(temperature)):
+    if not np.isfinite(temperature).all():
         raise ValueError(f"history temperatures of the last {rows} rows contain NaN")
     # Past steps -P..-1 start at rows 0..P-1 and their means are stored in rows 1..P.
     past_ambient = h.ambient_c[1:]
     past_ghi = h.ghi_w_m2[1:]
-    if not (np.all(np.isfinite(past_ambient)) and np.all(np.isfinite(past_ghi))):
+    if not (np.isfinite(past_ambient).all() and np.isfinite(past_ghi).all()):
         raise ValueError("history ambient_c/ghi_w_m2 contain NaN in the rows the model reads")
     past_input = encoder.encode(
         h.energy_j[:-1], h.duty[:-1], h.supply_c[:-1], h.mode[:-1], temperature[:-1]
     )
-    if not np.all(np.isfinite(past_input)):
+    if not np.isfinite(past_input).all():
         raise ValueError(
             f"history actuator data ({encoder.kind}) contain NaN in the rows the model reads"
         )
-    if not (np.all(np.isfinite(forecast.ambient_c)) and np.all(np.isfinite(forecast.ghi_w_m2))):
+    if not (np.isfinite(forecast.ambient_c).all() and np.isfinite(forecast.ghi_w_m2).all()):
         raise ValueError("forecast contains NaN")
     mid = np.concatenate([h.time_s[:-1] + 0.5 * h.step_s, forecast.time_s + 0.5 * forecast.step_s])
     ghi = np.concatenate([past_ghi, forecast.ghi_w_m2])
     gain = encoder.gain(forecast.mode, forecast.supply_c, temperature[-1][None])
-    if not np.all(np.isfinite(gain)):
+    if not np.isfinite(gain).all():
         raise ValueError(
             f"no actuator gain for mode {forecast.mode}: the model was fitted without open "
             "valves in this mode, or the supply temperature is not finite"
