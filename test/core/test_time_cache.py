@@ -51,6 +51,8 @@ def test_the_elevation_cache_stays_small_and_exact_over_a_year(monkeypatch):
     high = beta > np.radians(10)
     reference = np.minimum(np.cos(beta) / np.sin(beta) * 400.0, 1000.0)
     np.testing.assert_allclose(result[high], reference[high], rtol=1e-9)
+    features.clear_elevation_cache()
+    assert features._ELEVATION == {}
 
 
 def test_the_comfort_bounds_cache_stays_small_over_a_year():

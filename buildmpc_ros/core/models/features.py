@@ -432,6 +432,11 @@ _AHEAD_S = 2 * DAY_S
 _AHEAD_MAX = 1024
 
 
+def clear_elevation_cache() -> None:
+    """Forget every cached sun elevation (the benchmark times its passes from a cold cache)."""
+    _ELEVATION.clear()
+
+
 def _cached_elevation(time_bytes: bytes, site: Site) -> np.ndarray:
     times = np.frombuffer(time_bytes, dtype=float)
     cache = _ELEVATION.setdefault(site, {})

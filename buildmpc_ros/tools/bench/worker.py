@@ -155,11 +155,9 @@ def reference_step(spec: dict[str, Any], policy: Any, data: Any, row: int, forec
 
 def forget_solar_positions() -> None:
     """Empty the feature builder's cache of sun positions (keyed by the exact times)."""
-    from buildmpc_ros.core.models import features
+    from buildmpc_ros.core.models.features import clear_elevation_cache
 
-    clear = getattr(getattr(features, "_cached_elevation", None), "cache_clear", None)
-    if clear is not None:
-        clear()
+    clear_elevation_cache()
 
 
 def _import_case_libraries(spec: dict[str, Any]) -> None:
